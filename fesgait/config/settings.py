@@ -1,0 +1,135 @@
+"""Solver and signal-processing settings, with one precedence: CLI flag, then config file, then default.
+
+A config file (``configs/*.yaml``) holds any subset of the groups below; unknown keys are errors.  Every result
+stores the complete settings it was made with.  ``configs/default.yaml`` lists every setting with its default.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from fesgait.config.validation import format_validation_errors
+from fesgait.errors import InputError
+from fesgait.io.yaml_load import load_yaml_mapping
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SolverSettings(_Strict):
+    """The controller: method, cost, step and where the ground reaction acts."""
+
+    method: Literal["exact", "clip"] = Field(
+        "exact", description="exact: minimiser of the per-step cost (A7) over [0,1]^4; clip: the paper's "
+                             "solve-then-clip (A9-A10)")
+    step_s: float = Field(0.01, gt=0, le=0.05, description="solver step h [s]; the paper used 10 ms")
+    tracking_unit: Literal["deg", "rad"] = Field(
+        "deg", description="unit of the angle errors in the cost; lambda = 1 with degrees is the paper's setting")
+    lambda_1: float = Field(1.0, ge=0, description="weight of the knee activations in the cost [-]")
+    lambda_2: float = Field(1.0, ge=0, description="weight of the hip activations in the cost [-]")
+    grf_point: Literal["auto", "cop", "shank-end"] = Field(
+        "auto", description="where the ground reaction acts: the centre of pressure, the shank's end (the "
+                            "paper's point G), or auto (the centre of pressure when the trajectory has one)")
+    floor_y_m: float = Field(0.0, description="height of the floor in the trajectory's frame [m]")
+
+    @model_validator(mode="after")
+    def _clip_needs_lambda(self) -> SolverSettings:
+        if self.method == "clip" and (self.lambda_1 == 0 or self.lambda_2 == 0):
+            raise ValueError("method clip needs lambda_1 > 0 and lambda_2 > 0 (eq. A9 is singular at 0)")
+        return self
+
+
+class SignalSettings(_Strict):
+    """Filtering, gap filling and resampling of the trajectory."""
+
+    cutoff_freq_hz: float = Field(
+        5.0, gt=0, description="zero-lag low-pass cut-off of the kinematics (angles, hip motion) [Hz]; the "
+                               "paper filtered at 5 Hz")
+    grf_cutoff_freq_hz: float | None = Field(
+        None, gt=0, description="cut-off of the ground reaction force and centre of pressure [Hz]; null: the "
+                                "kinematics cut-off (the same filter for both avoids artefacts in the "
+                                "torques)")
+    max_gap_fill_s: float = Field(0.05, ge=0, description="longest run of missing samples to interpolate [s]")
+    sampling_tolerance: float = Field(
+        0.01, gt=0, lt=0.5, description="largest relative deviation of a sample interval from the solver step "
+                                        "accepted without resampling [-]")
+
+
+class StrideSettings(_Strict):
+    """Cutting the record into strides at heel strikes."""
+
+    heel_strike_threshold_n: float = Field(
+        20.0, gt=0, description="vertical force rising above this marks a heel strike [N]")
+    release_threshold_n: float = Field(
+        10.0, description="the force must fall below this (foot off) before the next heel strike [N]")
+    min_phase_s: float = Field(0.05, ge=0, description="stances or swings shorter than this are noise [s]")
+    min_stride_s: float = Field(0.4, gt=0, description="shorter strides are left out and reported [s]")
+    max_stride_s: float = Field(3.0, gt=0, description="longer strides are left out and reported [s]")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> StrideSettings:
+        if not self.release_threshold_n < self.heel_strike_threshold_n:
+            raise ValueError("release_threshold_n must be below heel_strike_threshold_n")
+        if not self.min_stride_s < self.max_stride_s:
+            raise ValueError("min_stride_s must be below max_stride_s")
+        return self
+
+
+class StabilitySettings(_Strict):
+    """When a simulated stride counts as unstable."""
+
+    max_error_rad: float = Field(
+        0.5, gt=0, description="a knee or hip error beyond this marks the stride unstable [rad]")
+    max_pinned_s: float = Field(
+        0.1, gt=0, description="a joint held at a range-of-motion bound for longer than this, while the desired "
+                               "angle is inside the range, marks the stride unstable [s]")
+
+
+class Settings(_Strict):
+    """All settings of ``fesgait simulate``."""
+
+    solver: SolverSettings = SolverSettings()
+    signals: SignalSettings = SignalSettings()
+    strides: StrideSettings = StrideSettings()
+    stability: StabilitySettings = StabilitySettings()
+
+
+def _set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
+    node = data
+    *parents, leaf = dotted.split(".")
+    for p in parents:
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise InputError("settings", [f"{p}: expected a mapping of settings"])
+    node[leaf] = value
+
+
+def load_settings(config: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Settings:
+    """Resolve the settings: ``overrides`` (CLI flags, dotted keys) over the config file over the defaults.
+
+    Parameters
+    ----------
+    config
+        Optional YAML config file.
+    overrides
+        Dotted keys such as ``"solver.method"``; None values are ignored (flag not given).
+
+    Raises
+    ------
+    InputError
+        Listing every unknown key and every invalid value, with its dotted path.
+    """
+    data: dict[str, Any] = load_yaml_mapping(config) if config is not None else {}
+    source = str(config) if config is not None else "settings"
+    for key, value in (overrides or {}).items():
+        if value is not None:
+            _set_dotted(data, key, value)
+            source = f"{config} with command-line options" if config else "command-line options"
+    try:
+        return Settings.model_validate(data)
+    except ValidationError as exc:
+        raise InputError(source, format_validation_errors(exc)) from None

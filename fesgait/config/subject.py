@@ -1,0 +1,198 @@
+"""Subject files: body, segment, muscle and passive-joint parameters of one person (Tables I-III).
+
+A subject file is YAML; every key is checked, unknown keys are errors, and every problem is reported at once with
+its field path.  Units are in the field names.  See ``subjects/able-bodied.yaml`` for a complete example and
+``docs/formats.md`` for the format.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, model_validator
+
+from fesgait.config.validation import format_validation_errors
+from fesgait.errors import InputError
+from fesgait.io.yaml_load import load_yaml_mapping
+from fesgait.model.params import LegParams
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Body(_Strict):
+    """Whole-body figures (used for reporting and plausibility checks)."""
+
+    mass_kg: float = Field(gt=0, le=400, description="body mass [kg]")
+    height_m: float = Field(gt=0, le=2.8, description="body height [m]")
+
+
+class _Segment(_Strict):
+    mass_kg: float = Field(gt=0, description="segment mass [kg]")
+    length_m: float = Field(gt=0, description="segment length [m]")
+    inertia_kg_m2: float = Field(gt=0, description="moment of inertia about the centre of mass [kg m^2]")
+
+
+class Shank(_Segment):
+    """Shank with the orthosis-locked foot (Table I, column S)."""
+
+    com_from_knee_m: float = Field(gt=0, description="distance of the centre of mass from the knee, d_S [m]")
+
+    @model_validator(mode="after")
+    def _com_on_segment(self) -> Shank:
+        if self.com_from_knee_m > self.length_m:
+            raise ValueError(f"com_from_knee_m = {self.com_from_knee_m} m lies beyond the segment "
+                             f"(length_m = {self.length_m} m); expected 0 < com_from_knee_m <= length_m")
+        return self
+
+
+class Thigh(_Segment):
+    """Thigh (Table I, column T)."""
+
+    com_from_hip_m: float = Field(gt=0, description="distance of the centre of mass from the hip, d_T [m]")
+
+    @model_validator(mode="after")
+    def _com_on_segment(self) -> Thigh:
+        if self.com_from_hip_m > self.length_m:
+            raise ValueError(f"com_from_hip_m = {self.com_from_hip_m} m lies beyond the segment "
+                             f"(length_m = {self.length_m} m); expected 0 < com_from_hip_m <= length_m")
+        return self
+
+
+def _muscle_model(index: int, name: str) -> type[BaseModel]:
+    fields: dict[str, Any] = {
+        f"c_{index}0": (float, Field(description="torque-angle polynomial, constant [N m]")),
+        f"c_{index}1": (float, Field(description="torque-angle polynomial, linear [N m/rad]")),
+        f"c_{index}2": (float, Field(description="torque-angle polynomial, quadratic [N m/rad^2]")),
+        f"c_{index}3": (float, Field(ge=0, description="torque-velocity slope [s/rad]")),
+        f"c_{index}4": (float, Field(gt=0, description="torque-velocity saturation [-]")),
+    }
+    return create_model(name, __base__=_Strict, **fields)
+
+
+KneeFlexor = _muscle_model(1, "KneeFlexor")
+KneeExtensor = _muscle_model(2, "KneeExtensor")
+HipFlexor = _muscle_model(3, "HipFlexor")
+HipExtensor = _muscle_model(4, "HipExtensor")
+
+
+class Muscles(_Strict):
+    """Equivalent muscles, eqs. (4)-(9): ``c_i0..c_i2`` torque-angle, ``c_i3..c_i4`` torque-velocity."""
+
+    knee_flexor: KneeFlexor  # type: ignore[valid-type]
+    knee_extensor: KneeExtensor  # type: ignore[valid-type]
+    hip_flexor: HipFlexor  # type: ignore[valid-type]
+    hip_extensor: HipExtensor  # type: ignore[valid-type]
+
+    def matrix(self) -> np.ndarray:
+        """``c[i-1, j] = c_ij`` as a (4, 5) array."""
+        rows = (self.knee_flexor, self.knee_extensor, self.hip_flexor, self.hip_extensor)
+        return np.array([[getattr(m, f"c_{i + 1}{j}") for j in range(5)] for i, m in enumerate(rows)])
+
+
+def _passive_model(index: int, name: str) -> type[BaseModel]:
+    units = ("N m/rad", "N m s/rad", "N m", "1/rad", "N m", "1/rad")
+    fields: dict[str, Any] = {
+        f"d_{index}{j + 1}": (float, Field(description=f"eq. ({10 if index == 1 else 11}) [{u}]"))
+        for j, u in enumerate(units)
+    }
+    fields["neutral_angle_rad"] = (float, Field(ge=-np.pi, le=np.pi, description="neutral angle [rad]"))
+    return create_model(name, __base__=_Strict, **fields)
+
+
+PassiveKnee = _passive_model(1, "PassiveKnee")
+PassiveHip = _passive_model(3, "PassiveHip")
+
+
+class Passive(_Strict):
+    """Resistive joint torques, eqs. (10) (knee, d_1j) and (11) (hip, d_3j), with the neutral angles."""
+
+    knee: PassiveKnee  # type: ignore[valid-type]
+    hip: PassiveHip  # type: ignore[valid-type]
+
+
+class _Range(_Strict):
+    min_deg: float
+    max_deg: float
+
+    @model_validator(mode="after")
+    def _ordered(self) -> _Range:
+        if not self.min_deg < self.max_deg:
+            raise ValueError(f"min_deg = {self.min_deg} is not below max_deg = {self.max_deg}; "
+                             "expected min_deg < max_deg")
+        return self
+
+
+class KneeRange(_Range):
+    min_deg: float = Field(ge=-30, le=180, description="knee, most extended [deg], flexion positive")
+    max_deg: float = Field(ge=-30, le=180, description="knee, most flexed [deg]")
+
+
+class HipRange(_Range):
+    min_deg: float = Field(ge=-90, le=180, description="hip, most extended [deg], flexion positive")
+    max_deg: float = Field(ge=-90, le=180, description="hip, most flexed [deg]")
+
+
+class TrunkRange(_Range):
+    min_deg: float = Field(ge=0, le=180, description="trunk against the forward horizontal [deg], 90 upright")
+    max_deg: float = Field(ge=0, le=180, description="trunk against the forward horizontal [deg]")
+
+
+class RangeOfMotion(_Strict):
+    """Joint ranges of motion; the controller clips the state to the knee and hip ranges."""
+
+    knee: KneeRange
+    hip: HipRange
+    trunk: TrunkRange
+
+
+class Subject(_Strict):
+    """A validated subject file."""
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    body: Body
+    shank: Shank
+    thigh: Thigh
+    muscles: Muscles
+    passive: Passive
+    range_of_motion: RangeOfMotion
+
+    def to_leg_params(self) -> LegParams:
+        """The numerical core's view of this subject (angles in radians)."""
+        pk, ph, rom = self.passive.knee, self.passive.hip, self.range_of_motion
+        f = np.float64
+        return LegParams(
+            shank_mass_kg=f(self.shank.mass_kg), shank_length_m=f(self.shank.length_m),
+            shank_com_m=f(self.shank.com_from_knee_m), shank_inertia_kg_m2=f(self.shank.inertia_kg_m2),
+            thigh_mass_kg=f(self.thigh.mass_kg), thigh_length_m=f(self.thigh.length_m),
+            thigh_com_m=f(self.thigh.com_from_hip_m), thigh_inertia_kg_m2=f(self.thigh.inertia_kg_m2),
+            c=self.muscles.matrix(),
+            d_knee=np.array([getattr(pk, f"d_1{j}") for j in range(1, 7)]),
+            d_hip=np.array([getattr(ph, f"d_3{j}") for j in range(1, 7)]),
+            knee_neutral_rad=f(pk.neutral_angle_rad), hip_neutral_rad=f(ph.neutral_angle_rad),
+            knee_min_rad=f(np.deg2rad(rom.knee.min_deg)), knee_max_rad=f(np.deg2rad(rom.knee.max_deg)),
+            hip_min_rad=f(np.deg2rad(rom.hip.min_deg)), hip_max_rad=f(np.deg2rad(rom.hip.max_deg)),
+        )
+
+    def to_json(self) -> str:
+        """Canonical JSON of the validated subject (stored in every result)."""
+        return json.dumps(self.model_dump(mode="json"), sort_keys=True)
+
+
+def parse_subject(data: dict[str, Any], source: str) -> Subject:
+    """Validate a subject mapping; raise :class:`InputError` listing every problem."""
+    try:
+        return Subject.model_validate(data)
+    except ValidationError as exc:
+        raise InputError(source, format_validation_errors(exc)) from None
+
+
+def load_subject(path: str | Path) -> Subject:
+    """Read and validate a subject YAML file."""
+    return parse_subject(load_yaml_mapping(path), str(path))
+

@@ -1,0 +1,230 @@
+"""The time loop: every element of a batch advances together, one array step per sample.
+
+Explicit Euler with step h (A1); at each step the per-step problem (A7) is solved for all batch elements at once
+(:mod:`fesgait.control.onestep`), the state is advanced and clipped to the ranges of motion
+(:mod:`fesgait.control.clipping`).  The batch axis is general: strides of one recording, parameter variations,
+or both.
+
+Arrays are time-major inside (``(n_samples, n_batch)``) so that each step touches contiguous memory; the result
+object documents its axes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fesgait.control.clipping import clip_to_range_of_motion
+from fesgait.control.onestep import activations_from_torques, solve_clip, solve_exact, step_problem
+from fesgait.model.dynamics import ExternalInputs, dynamics_terms
+from fesgait.model.params import FloatArray, LegParams
+from fesgait.model.segments import segment_coefficients
+
+Method = Literal["exact", "clip"]
+BoolArray = NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class TrackingProblem:
+    """Desired trajectory and prescribed inputs of a batch on the solver grid.
+
+    All signal arrays are time-major, shape ``(n_samples, n_batch)`` with ``n_samples >= max(n_steps) + 2``:
+    sample 0 is the first sample of each element (a heel strike for strides), samples beyond an element's end are
+    padding that is simulated but ignored.
+
+    Attributes
+    ----------
+    z1, z3
+        Desired shank and thigh angles phi_S, phi_T [rad]; NaN where no desired value exists (beyond the end
+        of the recording), in which case the step aiming at it gets the activation cost only (A8).
+    inputs
+        Prescribed trunk angle, hip acceleration and ground reaction (:class:`ExternalInputs`), same shape.
+    n_steps
+        Number of control steps of each element, ``(n_batch,)`` int; states run from sample 0 to n_steps.
+    step_s
+        Solver step h [s].
+    """
+
+    z1: FloatArray
+    z3: FloatArray
+    inputs: ExternalInputs
+    n_steps: NDArray[np.int64]
+    step_s: float
+
+    @property
+    def n_batch(self) -> int:
+        return int(self.z1.shape[1])
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Settings of the one-step controller.
+
+    Attributes
+    ----------
+    method
+        ``"exact"`` (minimiser of A7 over [0, 1]^4) or ``"clip"`` (the paper's solve-then-clip, A9-A10).
+    lambda_1, lambda_2
+        Activation weights of the knee and hip pairs in (A7) [-]; scalars or ``(n_batch,)`` arrays.
+    tracking_scale
+        Radians to tracking unit: 180/pi when the tracking term is in degrees (the default, see the conventions),
+        1 for radians.
+    """
+
+    method: Method = "exact"
+    lambda_1: FloatArray | float = 1.0
+    lambda_2: FloatArray | float = 1.0
+    tracking_scale: float = 180.0 / np.pi
+
+
+@dataclass(frozen=True)
+class TrackingResult:
+    """Simulated states, activations and torques of a batch, time-major.
+
+    Attributes
+    ----------
+    states
+        ``(n_samples - 1, 4, n_batch)``: phi_S [rad], phi_S' [rad/s], phi_T [rad], phi_T' [rad/s] at samples
+        0..n_samples-2 (after clipping).
+    activation
+        ``(n_samples - 2, 4, n_batch)`` activations in [0, 1], channels as :data:`fesgait.model.params.CHANNELS`;
+        activation at sample n acts from n to n+1.
+    active_torque, passive_torque
+        ``(n_samples - 2, 2, n_batch)`` net active joint torques (knee, hip) and resistive torques M^r [N m]
+        (flexion positive) at each control step.
+    capacity
+        ``(n_samples - 2, 4, n_batch)`` muscle torques at full activation [N m] at the simulated state.
+    acceleration
+        ``(n_samples - 2, 2, n_batch)`` simulated phi_S'', phi_T'' [rad/s^2] at each step.
+    knee_bound_hit, hip_bound_hit
+        ``(n_samples - 1, n_batch)`` True where the state was clipped at that sample.
+    failed_step
+        ``(n_batch,)`` first step at which the state became non-finite, -1 if never; the element is frozen
+        (NaN) from there on.
+    """
+
+    states: FloatArray
+    activation: FloatArray
+    active_torque: FloatArray
+    passive_torque: FloatArray
+    capacity: FloatArray
+    acceleration: FloatArray
+    knee_bound_hit: BoolArray
+    hip_bound_hit: BoolArray
+    failed_step: NDArray[np.int64]
+
+
+def initial_state(z1: FloatArray, z3: FloatArray, step_s: float) -> tuple[FloatArray, ...]:
+    """State at sample 0 from the desired angles, with forward-difference rates consistent with Euler (A1)."""
+    return z1[0], (z1[1] - z1[0]) / step_s, z3[0], (z3[1] - z3[0]) / step_s
+
+
+def _inputs_at(inputs: ExternalInputs, n: int) -> ExternalInputs:
+    return ExternalInputs(
+        trunk_rad=inputs.trunk_rad[n], trunk_vel_rad_s=inputs.trunk_vel_rad_s[n],
+        hip_acc_x_m_s2=inputs.hip_acc_x_m_s2[n], hip_acc_y_m_s2=inputs.hip_acc_y_m_s2[n],
+        grf_x_n=inputs.grf_x_n[n], grf_y_n=inputs.grf_y_n[n],
+        cop_rel_x_m=None if inputs.cop_rel_x_m is None else inputs.cop_rel_x_m[n],
+        cop_rel_y_m=None if inputs.cop_rel_y_m is None else inputs.cop_rel_y_m[n],
+    )
+
+
+def track(
+    params: LegParams,
+    problem: TrackingProblem,
+    settings: ControllerSettings,
+    progress: Callable[[int, int], None] | None = None,
+) -> TrackingResult:
+    """Run the one-step controller over a batch.
+
+    Parameters
+    ----------
+    params
+        Leg parameters with batch shape ``()`` or ``(n_batch,)``.
+    problem
+        Desired trajectory and inputs (:class:`TrackingProblem`).
+    settings
+        Method and cost weights (:class:`ControllerSettings`).
+    progress
+        Optional callback ``progress(step, total_steps)``, called every 16 steps and at the end.
+
+    Returns
+    -------
+    TrackingResult
+    """
+    if settings.method == "clip" and np.any(np.asarray(settings.lambda_1) <= 0) | np.any(
+            np.asarray(settings.lambda_2) <= 0):
+        raise ValueError("method 'clip' needs lambda_1 > 0 and lambda_2 > 0: the stationarity system (A9) is "
+                         "singular at lambda = 0")
+    solve = solve_exact if settings.method == "exact" else solve_clip
+    h = float(problem.step_s)
+    n_total, n_batch = problem.z1.shape
+    n_ctrl = n_total - 2
+    coef = segment_coefficients(params)
+    inp = problem.inputs
+
+    states = np.full((n_total - 1, 4, n_batch), np.nan)
+    activation = np.zeros((n_ctrl, 4, n_batch))
+    active = np.zeros((n_ctrl, 2, n_batch))
+    passive = np.zeros((n_ctrl, 2, n_batch))
+    capacity = np.zeros((n_ctrl, 4, n_batch))
+    accel = np.zeros((n_ctrl, 2, n_batch))
+    knee_hit = np.zeros((n_total - 1, n_batch), bool)
+    hip_hit = np.zeros((n_total - 1, n_batch), bool)
+    failed = np.full(n_batch, -1, np.int64)
+    no_target = ~(np.isfinite(problem.z1[2:]) & np.isfinite(problem.z3[2:]))
+    any_no_target = no_target.any(axis=1)
+
+    x1, x2, x3, x4 = initial_state(problem.z1, problem.z3, h)
+    states[0] = (x1, x2, x3, x4)
+    for n in range(n_ctrl):
+        ext = _inputs_at(inp, n)
+        terms = dynamics_terms(params, coef, x1, x2, x3, x4, ext)
+        prob = step_problem(terms, x1, x2, x3, x4, problem.z1[n + 2], problem.z3[n + 2], h,
+                            settings.lambda_1, settings.lambda_2, settings.tracking_scale)
+        tau_k, tau_h = solve(prob)
+        if any_no_target[n]:
+            # (A8): no desired angle ahead, only the activation cost remains, so u = 0.
+            tau_k = np.where(no_target[n], 0.0, tau_k)
+            tau_h = np.where(no_target[n], 0.0, tau_h)
+        a2 = terms.p2 + terms.w11 * tau_k + terms.w12 * tau_h
+        a4 = terms.p4 + terms.w21 * tau_k + terms.w22 * tau_h
+        activation[n] = activations_from_torques(tau_k, tau_h, terms.capacity)
+        active[n, 0], active[n, 1] = tau_k, tau_h
+        passive[n, 0], passive[n, 1] = terms.passive_knee_nm, terms.passive_hip_nm
+        capacity[n] = terms.capacity
+        accel[n, 0], accel[n, 1] = a2, a4
+        # Explicit Euler (A1), then clipping to the ranges of motion.
+        x1, x2, x3, x4 = x1 + h * x2, x2 + h * a2, x3 + h * x4, x4 + h * a4
+        x1, x2, x3, x4, k_hit, h_hit = clip_to_range_of_motion(
+            x1, x2, x3, x4, inp.trunk_rad[n + 1], inp.trunk_vel_rad_s[n + 1],
+            params.knee_min_rad, params.knee_max_rad, params.hip_min_rad, params.hip_max_rad)
+        bad = ~np.isfinite(x1 + x2 + x3 + x4)
+        if bad.any():
+            newly = bad & (failed < 0)
+            failed[newly] = n
+            # Freeze a failed element on its desired trajectory so that it cannot poison the batch arithmetic.
+            x1, x3 = np.where(bad, problem.z1[n + 1], x1), np.where(bad, problem.z3[n + 1], x3)
+            x2, x4 = np.where(bad, 0.0, x2), np.where(bad, 0.0, x4)
+        states[n + 1] = (x1, x2, x3, x4)
+        knee_hit[n + 1], hip_hit[n + 1] = k_hit, h_hit
+        if progress is not None and (n % 16 == 15 or n == n_ctrl - 1):
+            progress(n + 1, n_ctrl)
+
+    _blank_after_failure(failed, states, activation, active, passive, capacity, accel)
+    return TrackingResult(states=states, activation=activation, active_torque=active, passive_torque=passive,
+                          capacity=capacity, acceleration=accel, knee_bound_hit=knee_hit, hip_bound_hit=hip_hit,
+                          failed_step=failed)
+
+
+def _blank_after_failure(failed: NDArray[np.int64], states: FloatArray, *per_step: FloatArray) -> None:
+    """Set everything from a failed element's first bad step on to NaN."""
+    for b in np.flatnonzero(failed >= 0):
+        n = failed[b]
+        states[n + 1:, :, b] = np.nan
+        for arr in per_step:
+            arr[n:, :, b] = np.nan

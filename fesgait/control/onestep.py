@@ -1,0 +1,195 @@
+"""The per-step quadratic tracking problem of the appendix, eqs. (A2)-(A10).
+
+At step n the activation ``u_n`` first shows in the angles at n+2 (A2-A3)::
+
+    x_{1,n+2} = y_{1,n} + h^2 G_2 u,     x_{3,n+2} = y_{3,n} + h^2 G_4 u.
+
+The cost (A7), with the tracking term measured in the unit chosen by ``tracking_scale`` (degrees by default, the
+unit behind the paper's lambda = 1, see ``docs/conventions.md``), is::
+
+    r(u) = lambda_1 (u_1^2 + u_2^2) + lambda_2 (u_3^2 + u_4^2) + s^2 [(e_1 + h^2 G_2 u)^2 + (e_3 + h^2 G_4 u)^2]
+
+with ``e = y - z_{n+2}``.  Two minimisers are offered:
+
+* :func:`solve_exact` minimises r over the box [0, 1]^4.  Flexor and extensor of a joint act along opposite
+  columns of G, so r depends on the four activations only through the two net torques
+  ``tau_K = F_1 u_1 - F_2 u_2`` and ``tau_H = F_3 u_3 - F_4 u_4``; for lambda > 0 the cheapest way to make a net
+  torque never co-contracts, which turns the problem into a convex, piecewise-quadratic problem in two variables
+  on the box ``[-F_2, F_1] x [-F_4, F_3]``.  Its minimiser is found exactly by enumerating the four sign
+  quadrants and, in each, the interior stationary point and the four edge minimisers.
+* :func:`solve_clip` is the paper's rule: the unconstrained stationary point (A9), then each activation clipped
+  to [0, 1] (A10).  It is kept to reproduce the paper; it is *not* the minimiser of r over the box.
+
+All arguments are arrays broadcastable over the batch; nothing here loops over batch elements.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fesgait.model.dynamics import DynamicsTerms
+from fesgait.model.params import FloatArray
+
+#: Muscle capacity below which a muscle is treated as unable to act [N m].
+MIN_CAPACITY_NM = 1e-9
+
+
+@dataclass(frozen=True)
+class StepProblem:
+    """One step of (A7) for a batch.
+
+    Attributes
+    ----------
+    e1, e3
+        Predicted shank and thigh angle at n+2 with no muscle torque minus the desired ones, ``y - z_{n+2}`` [rad].
+    g11, g12, g21, g22
+        ``h^2 W``: change of the shank/thigh angle at n+2 per unit net knee/hip torque [rad per N m].
+    capacity
+        Muscle torques at full activation F_1..F_4 [N m].
+    lambda_1, lambda_2
+        Activation weights of the knee and hip pairs [-].
+    tracking_scale
+        Factor converting radians into the tracking unit (180/pi for degrees, 1 for radians).
+    """
+
+    e1: FloatArray
+    e3: FloatArray
+    g11: FloatArray
+    g12: FloatArray
+    g21: FloatArray
+    g22: FloatArray
+    capacity: tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+    lambda_1: FloatArray | float
+    lambda_2: FloatArray | float
+    tracking_scale: float
+
+
+def step_problem(terms: DynamicsTerms, x1: FloatArray, x2: FloatArray, x3: FloatArray, x4: FloatArray,
+                 z1_next2: FloatArray, z3_next2: FloatArray, step_s: float,
+                 lambda_1: FloatArray | float, lambda_2: FloatArray | float,
+                 tracking_scale: float) -> StepProblem:
+    """Build (A7) at step n from the model terms and the desired segment angles at n+2 (A2-A3)."""
+    h2 = step_s * step_s
+    y1 = x1 + 2.0 * step_s * x2 + h2 * terms.p2
+    y3 = x3 + 2.0 * step_s * x4 + h2 * terms.p4
+    return StepProblem(
+        e1=y1 - z1_next2, e3=y3 - z3_next2,
+        g11=h2 * terms.w11, g12=h2 * terms.w12, g21=h2 * terms.w21, g22=h2 * terms.w22,
+        capacity=terms.capacity, lambda_1=lambda_1, lambda_2=lambda_2, tracking_scale=tracking_scale,
+    )
+
+
+def activations_from_torques(tau_k: FloatArray, tau_h: FloatArray,
+                             capacity: tuple[FloatArray, FloatArray, FloatArray, FloatArray]) -> FloatArray:
+    """Split net joint torques into non-co-contracting activations, shape ``(4, ...)`` in channel order."""
+    f1, f2, f3, f4 = capacity
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.stack([
+            np.where(f1 > MIN_CAPACITY_NM, np.maximum(tau_k, 0.0) / f1, 0.0),
+            np.where(f2 > MIN_CAPACITY_NM, np.maximum(-tau_k, 0.0) / f2, 0.0),
+            np.where(f3 > MIN_CAPACITY_NM, np.maximum(tau_h, 0.0) / f3, 0.0),
+            np.where(f4 > MIN_CAPACITY_NM, np.maximum(-tau_h, 0.0) / f4, 0.0),
+        ])
+    return np.clip(u, 0.0, 1.0)
+
+
+def step_cost(prob: StepProblem, u: FloatArray) -> FloatArray:
+    """Value of (A7) without its u-independent term, for activations ``u`` of shape ``(4, ...)``."""
+    f1, f2, f3, f4 = prob.capacity
+    tau_k = f1 * u[0] - f2 * u[1]
+    tau_h = f3 * u[2] - f4 * u[3]
+    r1 = prob.e1 + prob.g11 * tau_k + prob.g12 * tau_h
+    r3 = prob.e3 + prob.g21 * tau_k + prob.g22 * tau_h
+    s2 = prob.tracking_scale**2
+    return (prob.lambda_1 * (u[0] ** 2 + u[1] ** 2) + prob.lambda_2 * (u[2] ** 2 + u[3] ** 2)
+            + s2 * (r1 * r1 + r3 * r3))
+
+
+def solve_exact(prob: StepProblem) -> tuple[FloatArray, FloatArray]:
+    """Exact minimiser of (A7) over [0, 1]^4, returned as net joint torques ``(tau_K, tau_H)`` [N m].
+
+    Use :func:`activations_from_torques` for the four activations.  Requires lambda >= 0.
+    """
+    f1, f2, f3, f4 = (np.asarray(f, float) for f in prob.capacity)
+    s2 = prob.tracking_scale**2
+    # Tracking part: s^2 |e + Gt tau|^2 = tau' H tau + 2 q' tau + const
+    h11 = s2 * (prob.g11 * prob.g11 + prob.g21 * prob.g21)
+    h12 = s2 * (prob.g11 * prob.g12 + prob.g21 * prob.g22)
+    h22 = s2 * (prob.g12 * prob.g12 + prob.g22 * prob.g22)
+    q1 = s2 * (prob.g11 * prob.e1 + prob.g21 * prob.e3)
+    q2 = s2 * (prob.g12 * prob.e1 + prob.g22 * prob.e3)
+
+    # Quadrants on a leading axis of 4: (tau_K sign, tau_H sign) = (+,+), (+,-), (-,+), (-,-).
+    with np.errstate(divide="ignore"):
+        pk = np.where(f1 > MIN_CAPACITY_NM, prob.lambda_1 / np.maximum(f1, MIN_CAPACITY_NM) ** 2, 0.0)
+        nk = np.where(f2 > MIN_CAPACITY_NM, prob.lambda_1 / np.maximum(f2, MIN_CAPACITY_NM) ** 2, 0.0)
+        ph = np.where(f3 > MIN_CAPACITY_NM, prob.lambda_2 / np.maximum(f3, MIN_CAPACITY_NM) ** 2, 0.0)
+        nh = np.where(f4 > MIN_CAPACITY_NM, prob.lambda_2 / np.maximum(f4, MIN_CAPACITY_NM) ** 2, 0.0)
+    zero = np.zeros_like(f1)
+    a11 = h11 + np.stack([pk, pk, nk, nk])
+    a22 = h22 + np.stack([ph, nh, ph, nh])
+    lo_k = np.stack([zero, zero, -f2, -f2])
+    hi_k = np.stack([f1, f1, zero, zero])
+    lo_h = np.stack([zero, -f4, zero, -f4])
+    hi_h = np.stack([f3, zero, f3, zero])
+
+    def value(tk: FloatArray, th: FloatArray) -> FloatArray:
+        return tk * (a11 * tk + 2.0 * (h12 * th + q1)) + th * (a22 * th + 2.0 * q2)
+
+    inv_a11, inv_a22 = 1.0 / a11, 1.0 / a22
+    # Interior stationary point of each quadrant's quadratic.
+    det = a11 * a22 - h12 * h12
+    tk_i = (h12 * q2 - a22 * q1) / det
+    th_i = (h12 * q1 - a11 * q2) / det
+    inside = (tk_i >= lo_k) & (tk_i <= hi_k) & (th_i >= lo_h) & (th_i <= hi_h)
+    best_k = np.clip(tk_i, lo_k, hi_k)
+    best_h = np.clip(th_i, lo_h, hi_h)
+    best_v = np.where(inside, value(best_k, best_h), np.inf)
+    # Edge minimisers: one torque at a bound, the other minimised and clipped.
+    for fixed_k in (lo_k, hi_k):
+        th = np.clip(-(q2 + h12 * fixed_k) * inv_a22, lo_h, hi_h)
+        v = value(fixed_k, th)
+        take = v < best_v
+        best_k, best_h, best_v = np.where(take, fixed_k, best_k), np.where(take, th, best_h), np.minimum(v, best_v)
+    for fixed_h in (lo_h, hi_h):
+        tk = np.clip(-(q1 + h12 * fixed_h) * inv_a11, lo_k, hi_k)
+        v = value(tk, fixed_h)
+        take = v < best_v
+        best_k, best_h, best_v = np.where(take, tk, best_k), np.where(take, fixed_h, best_h), np.minimum(v, best_v)
+    # Best quadrant.
+    q = np.argmin(best_v, axis=0)[None]
+    return np.take_along_axis(best_k, q, 0)[0], np.take_along_axis(best_h, q, 0)[0]
+
+
+def solve_clip(prob: StepProblem) -> tuple[FloatArray, FloatArray]:
+    """The paper's rule (A9)-(A10): unconstrained stationary point, then each activation clipped to [0, 1].
+
+    Returns the net joint torques ``(tau_K, tau_H)`` [N m] of the clipped activations.  The unconstrained
+    solution gives the two muscles of a pair opposite signs, so after clipping at most one of them is active and
+    :func:`activations_from_torques` recovers the clipped activations exactly.  Requires lambda > 0
+    (with lambda = 0 the stationarity system (A9) is singular).
+
+    The unconstrained optimum is ``u = -L^-1 G' (I/s^2 + G L^-1 G')^-1 e`` (Woodbury form, a 2x2 solve),
+    with ``G = Gt [[F_1, -F_2, 0, 0], [0, 0, F_3, -F_4]]`` and ``L = diag(lambda_1, lambda_1, lambda_2, lambda_2)``.
+    """
+    f1, f2, f3, f4 = prob.capacity
+    s2 = prob.tracking_scale**2
+    dk = (f1 * f1 + f2 * f2) / prob.lambda_1
+    dh = (f3 * f3 + f4 * f4) / prob.lambda_2
+    # S = I/s^2 + Gt diag(dk, dh) Gt'
+    s11 = 1.0 / s2 + dk * prob.g11 * prob.g11 + dh * prob.g12 * prob.g12
+    s12 = dk * prob.g11 * prob.g21 + dh * prob.g12 * prob.g22
+    s22 = 1.0 / s2 + dk * prob.g21 * prob.g21 + dh * prob.g22 * prob.g22
+    det = s11 * s22 - s12 * s12
+    y1 = (s22 * prob.e1 - s12 * prob.e3) / det
+    y3 = (s11 * prob.e3 - s12 * prob.e1) / det
+    v_k = prob.g11 * y1 + prob.g21 * y3
+    v_h = prob.g12 * y1 + prob.g22 * y3
+    u1 = np.clip(-f1 * v_k / prob.lambda_1, 0.0, 1.0)
+    u2 = np.clip(f2 * v_k / prob.lambda_1, 0.0, 1.0)
+    u3 = np.clip(-f3 * v_h / prob.lambda_2, 0.0, 1.0)
+    u4 = np.clip(f4 * v_h / prob.lambda_2, 0.0, 1.0)
+    return f1 * u1 - f2 * u2, f3 * u3 - f4 * u4
+

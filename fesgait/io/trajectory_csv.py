@@ -1,0 +1,294 @@
+"""The fesgait trajectory CSV format: reading (with every check) and writing.
+
+Format (full description in ``docs/formats.md``):
+
+* comma-separated, one header line of column names, then one row per sample; lines starting with ``#`` are
+  comments (anywhere in the file); an empty field or ``nan`` is a missing value;
+* required: ``time_s``, ``trunk_angle_deg``, ``hip_angle_deg``, ``knee_angle_deg``, ``grf_x_n``, ``grf_y_n`` and
+  either ``hip_acc_x_m_s2`` + ``hip_acc_y_m_s2`` or ``hip_x_m`` + ``hip_y_m`` (both pairs may be given);
+* any angle may be given as ``_rad`` instead of ``_deg``: the column name decides the unit;
+* optional: ``heel_strike`` (1 at a heel strike, else 0), ``cop_x_m``, ``emg_<name>``.
+
+This is the one place where the file's units become fesgait's (degrees to radians).  The file's signs are
+already the fesgait conventions (``docs/conventions.md``).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from fesgait.errors import InputError
+from fesgait.io.atomic import atomic_output
+from fesgait.io.recording import Recording
+
+ANGLES = ("trunk", "hip", "knee")
+FORCE_COLUMNS = ("grf_x_n", "grf_y_n")
+ACC_COLUMNS = ("hip_acc_x_m_s2", "hip_acc_y_m_s2")
+POS_COLUMNS = ("hip_x_m", "hip_y_m")
+OPTIONAL_COLUMNS = ("heel_strike", "cop_x_m")
+EMG_PATTERN = re.compile(r"^emg_[A-Za-z0-9_]+$")
+
+#: Plausible values for walking, per signal, in the unit stated (checked after unit conversion).
+PLAUSIBLE_DEG = {"trunk": (30.0, 150.0), "hip": (-60.0, 110.0), "knee": (-30.0, 150.0)}
+PLAUSIBLE_OTHER = {
+    "grf_x_n": (-3000.0, 3000.0),
+    "grf_y_n": (-300.0, 6000.0),
+    "hip_acc_x_m_s2": (-100.0, 100.0),
+    "hip_acc_y_m_s2": (-100.0, 100.0),
+    "hip_x_m": (-1e4, 1e4),
+    "hip_y_m": (-1e4, 1e4),
+    "cop_x_m": (-1e4, 1e4),
+}
+MAX_PROBLEMS_PER_KIND = 5
+
+
+def allowed_columns_text() -> str:
+    angles = ", ".join(f"{a}_angle_deg|_rad" for a in ANGLES)
+    return (f"time_s, {angles}, grf_x_n, grf_y_n, hip_acc_x_m_s2, hip_acc_y_m_s2, hip_x_m, hip_y_m, heel_strike, "
+            "cop_x_m, emg_<name>")
+
+
+def _check_columns(names: list[str], source: str) -> tuple[dict[str, str], list[str]]:
+    """Map each angle to its column name; return (angle columns, problems)."""
+    problems = []
+    seen: set[str] = set()
+    for name in names:
+        if name in seen:
+            problems.append(f"column {name!r} appears twice in the header")
+        seen.add(name)
+    known = {"time_s", *FORCE_COLUMNS, *ACC_COLUMNS, *POS_COLUMNS, *OPTIONAL_COLUMNS}
+    known |= {f"{a}_angle_{u}" for a in ANGLES for u in ("deg", "rad")}
+    for name in names:
+        if name not in known and not EMG_PATTERN.match(name):
+            problems.append(f"unknown column {name!r}; allowed columns: {allowed_columns_text()}")
+    angle_cols = {}
+    for a in ANGLES:
+        given = [f"{a}_angle_{u}" for u in ("deg", "rad") if f"{a}_angle_{u}" in seen]
+        if not given:
+            problems.append(f"missing required column {a}_angle_deg (or {a}_angle_rad)")
+        elif len(given) == 2:
+            problems.append(f"both {given[0]} and {given[1]} given; give the {a} angle once")
+        else:
+            angle_cols[a] = given[0]
+    for col in ("time_s", *FORCE_COLUMNS):
+        if col not in seen:
+            problems.append(f"missing required column {col}")
+    has_acc = all(c in seen for c in ACC_COLUMNS)
+    has_pos = all(c in seen for c in POS_COLUMNS)
+    for pair in (ACC_COLUMNS, POS_COLUMNS):
+        present = [c for c in pair if c in seen]
+        if len(present) == 1:
+            missing = next(c for c in pair if c not in seen)
+            problems.append(f"column {present[0]} given without {missing}")
+    if not has_acc and not has_pos and not any(c in seen for c in (*ACC_COLUMNS, *POS_COLUMNS)):
+        problems.append("missing hip motion: give hip_acc_x_m_s2 + hip_acc_y_m_s2 or hip_x_m + hip_y_m")
+    return angle_cols, problems
+
+
+def _parse_rows(lines: Iterable[tuple[int, str]], names: list[str], source: str
+                ) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Parse data rows into a float matrix; return (values, line numbers, problems)."""
+    rows: list[list[float]] = []
+    line_numbers: list[int] = []
+    problems: list[str] = []
+    bad_count = 0
+    n_cols = len(names)
+    for lineno, text in lines:
+        fields = next(csv.reader([text]))
+        if len(fields) != n_cols:
+            bad_count += 1
+            if bad_count <= MAX_PROBLEMS_PER_KIND:
+                problems.append(f"line {lineno}: {len(fields)} fields, expected {n_cols} (one per header column)")
+            continue
+        row = []
+        for name, raw in zip(names, fields, strict=True):
+            raw = raw.strip()
+            if raw == "" or raw.lower() in ("nan", "na"):
+                row.append(math.nan)
+                continue
+            try:
+                row.append(float(raw))
+            except ValueError:
+                bad_count += 1
+                if bad_count <= MAX_PROBLEMS_PER_KIND:
+                    problems.append(f"line {lineno}, column {name}: {raw!r} is not a number")
+                row.append(math.nan)
+        rows.append(row)
+        line_numbers.append(lineno)
+    if bad_count > MAX_PROBLEMS_PER_KIND:
+        problems.append(f"... and {bad_count - MAX_PROBLEMS_PER_KIND} more malformed fields")
+    values = np.array(rows, dtype=float).reshape(len(rows), n_cols)
+    return values, np.array(line_numbers, dtype=np.int64), problems
+
+
+def _first_rows(mask: np.ndarray, lines: np.ndarray) -> str:
+    idx = np.flatnonzero(mask)
+    shown = ", ".join(str(lines[i]) for i in idx[:MAX_PROBLEMS_PER_KIND])
+    more = f" and {idx.size - MAX_PROBLEMS_PER_KIND} more" if idx.size > MAX_PROBLEMS_PER_KIND else ""
+    return f"line{'s' if idx.size > 1 else ''} {shown}{more}"
+
+
+def _check_time(time: np.ndarray, lines: np.ndarray) -> list[str]:
+    problems = []
+    if time.size < 3:
+        return [f"only {time.size} data rows; a trajectory needs many samples"]
+    nan = ~np.isfinite(time)
+    if nan.any():
+        problems.append(f"column time_s: missing or non-finite time at {_first_rows(nan, lines)}")
+        return problems
+    dt = np.diff(time)
+    dup = np.concatenate([[False], dt == 0])
+    back = np.concatenate([[False], dt < 0])
+    if dup.any():
+        problems.append(f"column time_s: duplicated time (same as the row before) at {_first_rows(dup, lines)}")
+    if back.any():
+        problems.append(f"column time_s: time decreases (times must increase) at {_first_rows(back, lines)}")
+    return problems
+
+
+def _check_angle_units(kind: str, col: str, deg: np.ndarray, lines: np.ndarray) -> list[str]:
+    """Spot radians in a degree column and degrees in a radian column, then check the plausible range."""
+    finite = deg[np.isfinite(deg)]
+    if finite.size == 0:
+        return [f"column {col}: no values"]
+    lo, hi = PLAUSIBLE_DEG[kind]
+    if col.endswith("_deg") and kind != "trunk" and np.max(np.abs(finite)) < 2 * math.pi:
+        return [f"column {col}: every value lies within +-{2 * math.pi:.2f}, which for a walking {kind} angle "
+                f"means radians; rename the column to {kind}_angle_rad or convert to degrees"]
+    if col.endswith("_deg") and kind == "trunk" and np.max(np.abs(finite)) < 2 * math.pi:
+        return [f"column {col}: values near {np.median(finite):.2f} look like radians (upright is 90 deg); "
+                f"rename the column to trunk_angle_rad or convert to degrees"]
+    if col.endswith("_rad") and np.max(np.abs(finite)) > 2 * math.pi:
+        return [f"column {col}: values up to {np.max(np.abs(finite)) / (180 / math.pi):.0f} rad look like "
+                f"degrees; rename the column to {kind}_angle_deg or convert to radians"]
+    out_of = np.isfinite(deg) & ((deg < lo) | (deg > hi))
+    if out_of.any():
+        worst = deg[out_of][np.argmax(np.abs(deg[out_of] - (lo + hi) / 2))]
+        return [f"column {col}: {worst:.1f} deg is outside the plausible {kind} range {lo:g}..{hi:g} deg at "
+                f"{_first_rows(out_of, lines)}"]
+    return []
+
+
+def read_trajectory_csv(path: str | Path) -> Recording:
+    """Read and check a trajectory CSV file.
+
+    Every problem found is reported at once in an :class:`InputError` naming the file, the column and the line.
+
+    Returns
+    -------
+    Recording
+        Signals in SI units (angles in radians), not yet filtered or resampled.
+    """
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(source, ["file not found"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(source, [f"cannot be read as UTF-8 text: {exc}"]) from None
+
+    header_comments: list[str] = []
+    header: list[str] | None = None
+    data_lines: list[tuple[int, str]] = []
+    for lineno, line in enumerate(io.StringIO(text), start=1):
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("#"):
+            header_comments.append(stripped[1:].strip())
+            continue
+        if header is None:
+            header = [h.strip() for h in next(csv.reader([stripped]))]
+        else:
+            data_lines.append((lineno, stripped))
+    if header is None:
+        raise InputError(source, ["no header line: expected a line of column names such as "
+                                  "time_s,trunk_angle_deg,..."])
+    angle_cols, problems = _check_columns(header, source)
+    if problems:
+        raise InputError(source, problems)
+    values, lines, problems = _parse_rows(data_lines, header, source)
+    if problems:
+        raise InputError(source, problems)
+    col = {name: values[:, i] for i, name in enumerate(header)}
+
+    problems = _check_time(col["time_s"], lines)
+    signals: dict[str, np.ndarray] = {}
+    for kind, name in angle_cols.items():
+        deg = col[name] if name.endswith("_deg") else np.rad2deg(col[name])
+        problems += _check_angle_units(kind, name, deg, lines)
+        signals[f"{kind}_rad"] = np.deg2rad(deg)
+    for name, (lo, hi) in PLAUSIBLE_OTHER.items():
+        if name not in col:
+            continue
+        v = col[name]
+        bad = np.isfinite(v) & ((v < lo) | (v > hi))
+        if bad.any():
+            problems.append(f"column {name}: values outside the plausible range {lo:g}..{hi:g} at "
+                            f"{_first_rows(bad, lines)} (for example {v[bad][0]:g})")
+    heel = None
+    if "heel_strike" in col:
+        hs = col["heel_strike"]
+        bad = ~np.isin(hs, (0.0, 1.0))
+        if bad.any():
+            problems.append(f"column heel_strike: expected 0 or 1, found {hs[bad][0]:g} at {_first_rows(bad, lines)}")
+        heel = hs == 1.0
+    if problems:
+        raise InputError(source, problems)
+
+    return Recording(
+        source=source,
+        time_s=col["time_s"],
+        trunk_rad=signals["trunk_rad"], hip_rad=signals["hip_rad"], knee_rad=signals["knee_rad"],
+        grf_x_n=col["grf_x_n"], grf_y_n=col["grf_y_n"],
+        hip_acc_x_m_s2=col.get("hip_acc_x_m_s2"), hip_acc_y_m_s2=col.get("hip_acc_y_m_s2"),
+        hip_x_m=col.get("hip_x_m"), hip_y_m=col.get("hip_y_m"),
+        cop_x_m=col.get("cop_x_m"), heel_strike=heel,
+        emg={name[4:]: col[name] for name in header if EMG_PATTERN.match(name)},
+        line_numbers=lines, header=header_comments,
+    )
+
+
+def _fmt(value: float, digits: int) -> str:
+    return "" if not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def write_trajectory_csv(path: str | Path, rec: Recording, comments: Iterable[str] = ()) -> None:
+    """Write a recording in the trajectory CSV format (angles in degrees), atomically.
+
+    Parameters
+    ----------
+    path
+        Output file.
+    rec
+        The recording; optional signals that are None are left out.
+    comments
+        Lines written at the top, each prefixed with ``# ``.
+    """
+    columns: list[tuple[str, np.ndarray, int]] = [("time_s", rec.time_s, 4)]
+    columns += [(f"{a}_angle_deg", np.rad2deg(getattr(rec, f"{a}_rad")), 3) for a in ANGLES]
+    columns += [("grf_x_n", rec.grf_x_n, 2), ("grf_y_n", rec.grf_y_n, 2)]
+    for name, digits in (("hip_acc_x_m_s2", 4), ("hip_acc_y_m_s2", 4), ("hip_x_m", 5), ("hip_y_m", 5),
+                         ("cop_x_m", 4)):
+        value = getattr(rec, name)
+        if value is not None:
+            columns.append((name, value, digits))
+    if rec.heel_strike is not None:
+        columns.append(("heel_strike", rec.heel_strike.astype(float), 0))
+    columns += [(f"emg_{k}", v, 4) for k, v in rec.emg.items()]
+    with atomic_output(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
+        for line in comments:
+            fh.write(f"# {line}\n")
+        fh.write(",".join(c[0] for c in columns) + "\n")
+        arrays = [c[1] for c in columns]
+        digits = [c[2] for c in columns]
+        for i in range(rec.n_samples):
+            fh.write(",".join(_fmt(float(a[i]), d) for a, d in zip(arrays, digits, strict=True)) + "\n")

@@ -1,0 +1,66 @@
+"""Equivalent-muscle torques, eqs. (4)-(9).
+
+Each active torque is (torque-angle polynomial, clipped at 0) x (torque-velocity factor) x activation.
+This module returns the *capacity* of each muscle, the torque at activation 1, so that the controller can
+multiply by the activation itself.  Angles [rad], angular velocities [rad/s], torques [N m].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fesgait.model.params import FloatArray
+
+
+def torque_angle(c: FloatArray, row: int, angle_rad: FloatArray) -> FloatArray:
+    """Torque-angle polynomial ``c_i2 phi^2 + c_i1 phi + c_i0`` clipped at 0 [N m] (eqs. 4-7).
+
+    Parameters
+    ----------
+    c
+        Muscle coefficients, shape ``(..., 4, 5)``.
+    row
+        Muscle index 0..3 (knee flexor, knee extensor, hip flexor, hip extensor).
+    angle_rad
+        Joint angle the muscle acts on (knee for rows 0-1, hip for rows 2-3) [rad].
+    """
+    poly = (c[..., row, 2] * angle_rad + c[..., row, 1]) * angle_rad + c[..., row, 0]
+    return np.maximum(poly, 0.0)
+
+
+def flexor_velocity_factor(c3: FloatArray, c4: FloatArray, velocity_rad_s: FloatArray) -> FloatArray:
+    """Flexor torque-velocity factor ``clip(1 - c_i3 w, 0, c_i4)`` (eq. 8) [-].
+
+    Shortening of a flexor is positive joint velocity, which lowers the factor.
+    """
+    return np.clip(1.0 - c3 * velocity_rad_s, 0.0, c4)
+
+
+def extensor_velocity_factor(c3: FloatArray, c4: FloatArray, velocity_rad_s: FloatArray) -> FloatArray:
+    """Extensor torque-velocity factor ``clip(1 + c_i3 w, 0, c_i4)`` (eq. 9) [-].
+
+    Shortening of an extensor is negative joint velocity, which lowers the factor.
+    """
+    return np.clip(1.0 + c3 * velocity_rad_s, 0.0, c4)
+
+
+def muscle_capacities(
+    c: FloatArray,
+    knee_rad: FloatArray,
+    knee_vel_rad_s: FloatArray,
+    hip_rad: FloatArray,
+    hip_vel_rad_s: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Torques of the four muscles at full activation (u = 1), all >= 0 [N m].
+
+    Returns
+    -------
+    knee_flexor, knee_extensor, hip_flexor, hip_extensor
+        Magnitudes; the flexors act in the positive (flexion) direction, the extensors in the negative one
+        (eq. 3: ``M = M^f - M^e - M^r``).
+    """
+    f1 = torque_angle(c, 0, knee_rad) * flexor_velocity_factor(c[..., 0, 3], c[..., 0, 4], knee_vel_rad_s)
+    f2 = torque_angle(c, 1, knee_rad) * extensor_velocity_factor(c[..., 1, 3], c[..., 1, 4], knee_vel_rad_s)
+    f3 = torque_angle(c, 2, hip_rad) * flexor_velocity_factor(c[..., 2, 3], c[..., 2, 4], hip_vel_rad_s)
+    f4 = torque_angle(c, 3, hip_rad) * extensor_velocity_factor(c[..., 3, 3], c[..., 3, 4], hip_vel_rad_s)
+    return f1, f2, f3, f4

@@ -1,0 +1,94 @@
+"""Leg parameters as arrays, so that every element of a batch may carry its own subject.
+
+The numerical core never sees a subject file: :func:`fesgait.config.subject.Subject.to_leg_params` turns the
+validated file into a :class:`LegParams`, and later stages (sensitivity grids) stack several of them along the
+batch axis with :func:`stack_leg_params`.
+
+Sign and frame conventions: see ``docs/conventions.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: Order of the four equivalent muscles everywhere in fesgait (rows of ``c``, columns of activations).
+CHANNELS: tuple[str, str, str, str] = ("knee_flexor", "knee_extensor", "hip_flexor", "hip_extensor")
+
+
+@dataclass(frozen=True)
+class LegParams:
+    """Body, muscle and passive-joint parameters of one leg, broadcastable over a batch axis.
+
+    Every field is a float array whose shape is ``()`` (one subject for the whole batch) or ``(n_batch,)``;
+    ``c`` carries two trailing axes ``(..., 4, 5)`` and ``d_knee``/``d_hip`` one trailing axis ``(..., 6)``.
+
+    Attributes
+    ----------
+    shank_mass_kg, shank_length_m, shank_com_m, shank_inertia_kg_m2
+        Shank (with the orthosis-locked foot): mass m_S [kg], length L_S [m], distance of the centre of mass from
+        the knee d_S [m], central moment of inertia J_CS [kg m^2] (Table I).
+    thigh_mass_kg, thigh_length_m, thigh_com_m, thigh_inertia_kg_m2
+        Thigh: m_T, L_T, d_T (from the hip), J_CT (Table I).
+    c
+        Muscle coefficients ``c[..., i-1, j] = c_ij`` of eqs. (4)-(9); rows in :data:`CHANNELS` order.
+        ``c_i0..c_i2`` [N m, N m/rad, N m/rad^2], ``c_i3`` [s/rad], ``c_i4`` [-].
+    d_knee, d_hip
+        Passive coefficients ``d_11..d_16`` (eq. 10) and ``d_31..d_36`` (eq. 11): [N m/rad, N m s/rad, N m,
+        1/rad, N m, 1/rad].
+    knee_neutral_rad, hip_neutral_rad
+        Neutral angles phi_K0, phi_H0 of eqs. (10)-(11) [rad].
+    knee_min_rad, knee_max_rad, hip_min_rad, hip_max_rad
+        Joint ranges of motion used for state clipping [rad].
+    """
+
+    shank_mass_kg: FloatArray
+    shank_length_m: FloatArray
+    shank_com_m: FloatArray
+    shank_inertia_kg_m2: FloatArray
+    thigh_mass_kg: FloatArray
+    thigh_length_m: FloatArray
+    thigh_com_m: FloatArray
+    thigh_inertia_kg_m2: FloatArray
+    c: FloatArray
+    d_knee: FloatArray
+    d_hip: FloatArray
+    knee_neutral_rad: FloatArray
+    hip_neutral_rad: FloatArray
+    knee_min_rad: FloatArray
+    knee_max_rad: FloatArray
+    hip_min_rad: FloatArray
+    hip_max_rad: FloatArray
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        """Broadcast batch shape of all fields (``()`` for a single subject)."""
+        shapes = []
+        for f in fields(self):
+            value = np.asarray(getattr(self, f.name))
+            trailing = 2 if f.name == "c" else 1 if f.name in ("d_knee", "d_hip") else 0
+            shapes.append(value.shape[: value.ndim - trailing])
+        return np.broadcast_shapes(*shapes)
+
+    def broadcast_to(self, n_batch: int) -> LegParams:
+        """Return a copy whose fields all have batch shape ``(n_batch,)``."""
+        out = {}
+        for f in fields(self):
+            value = np.asarray(getattr(self, f.name), dtype=float)
+            trailing = value.shape[-2:] if f.name == "c" else value.shape[-1:] if f.name in (
+                "d_knee", "d_hip") else ()
+            out[f.name] = np.ascontiguousarray(np.broadcast_to(value, (n_batch, *trailing)))
+        return LegParams(**out)
+
+
+def stack_leg_params(params: list[LegParams]) -> LegParams:
+    """Stack single-subject parameter sets along a new leading batch axis."""
+    return LegParams(**{
+        f.name: np.stack([np.asarray(getattr(p, f.name), dtype=float) for p in params])
+        for f in fields(LegParams)
+    })
+

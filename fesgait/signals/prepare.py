@@ -1,0 +1,223 @@
+"""From a recording to signals on the solver grid, cut into strides.
+
+Order of operations (each step reported in ``notes``):
+
+1. gaps: runs of missing samples up to ``max_gap_fill_s`` are interpolated, longer ones are kept as missing and
+   the strides they touch are left out (the centre of pressure may be missing while the foot is unloaded);
+2. resampling to the solver step when the record is unevenly sampled or sampled at another rate;
+3. zero-lag low-pass filtering (kinematics and forces, see :class:`fesgait.config.settings.SignalSettings`);
+4. derivatives: hip acceleration from the hip position (when not given), trunk rate;
+5. gait events and strides: heel strikes from the ``heel_strike`` column when present, else from the vertical
+   force with hysteresis; partial strides at either end are left out and reported.
+
+The desired segment angles follow from the joint angles (``docs/conventions.md``):
+``phi_T = phi_H + phi_TR + pi`` and ``phi_S = phi_T - phi_K``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fesgait.config.settings import Settings
+from fesgait.errors import InputError
+from fesgait.io.recording import Recording
+from fesgait.model.params import FloatArray
+from fesgait.signals.events import contact_events
+from fesgait.signals.filtering import lowpass_zero_lag
+from fesgait.signals.gaps import fill_short_gaps
+from fesgait.signals.resample import needs_resampling, resample_events, resample_linear, solver_grid
+
+KINEMATIC = ("trunk_rad", "hip_rad", "knee_rad", "hip_acc_x_m_s2", "hip_acc_y_m_s2", "hip_x_m", "hip_y_m")
+FORCE = ("grf_x_n", "grf_y_n", "cop_x_m")
+
+
+@dataclass(frozen=True)
+class Stride:
+    """One stride: samples ``[start, stop)`` on the solver grid, heel strike to the next heel strike.
+
+    ``toe_off`` is the first sample of swing within the stride, or -1 when none was detected.
+    """
+
+    start: int
+    stop: int
+    toe_off: int = -1
+
+    @property
+    def n_samples(self) -> int:
+        return self.stop - self.start
+
+
+@dataclass
+class PreparedTrajectory:
+    """Signals on the solver grid, filtered, with their strides.
+
+    Attributes
+    ----------
+    time_s
+        Grid times [s].
+    step_s
+        Grid step [s].
+    signals
+        Filtered signals by :class:`fesgait.io.recording.Recording` attribute name (angles [rad], forces [N],
+        positions [m], accelerations [m/s^2]); always has the hip acceleration, and ``trunk_vel_rad_s``.
+    valid
+        False at samples that lie in an unfilled gap of any signal needed by the model.
+    heel_strikes, toe_offs
+        Event sample indices on the grid.
+    strides
+        Complete strides kept for simulation.
+    dropped
+        Strides left out, with the reason (partial strides are not in here: see ``notes``).
+    notes
+        What was done to the data, one line each.
+    emg
+        EMG envelopes on the grid.
+    """
+
+    source: str
+    time_s: FloatArray
+    step_s: float
+    signals: dict[str, FloatArray]
+    valid: np.ndarray
+    heel_strikes: np.ndarray
+    toe_offs: np.ndarray
+    strides: list[Stride]
+    dropped: list[tuple[Stride, str]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    emg: dict[str, FloatArray] = field(default_factory=dict)
+
+    @property
+    def has_cop(self) -> bool:
+        return "cop_x_m" in self.signals and "hip_x_m" in self.signals and "hip_y_m" in self.signals
+
+    def desired_segment_angles(self) -> tuple[FloatArray, FloatArray]:
+        """Desired shank and thigh angles phi_S, phi_T [rad] on the grid."""
+        s = self.signals
+        phi_t = s["hip_rad"] + s["trunk_rad"] + np.pi
+        return phi_t - s["knee_rad"], phi_t
+
+
+def _fill_gaps(rec: Recording, settings: Settings) -> tuple[dict[str, FloatArray], np.ndarray, list[str]]:
+    """Fill short gaps on the original samples; return signals, the invalid mask and notes."""
+    notes: list[str] = []
+    invalid = np.zeros(rec.n_samples, bool)
+    out: dict[str, FloatArray] = {}
+    unloaded = rec.grf_y_n < settings.strides.release_threshold_n
+    for name, x in rec.signals().items():
+        allowed = unloaded if name == "cop_x_m" else None
+        filled, gaps = fill_short_gaps(x, rec.time_s, settings.signals.max_gap_fill_s, allowed)
+        n_filled = sum(g.filled for g in gaps)
+        if n_filled:
+            longest = max((g.stop - g.start for g in gaps if g.filled), default=0)
+            first = next(g for g in gaps if g.filled)
+            notes.append(f"{name}: filled {n_filled} gap(s) of up to {longest} sample(s) by linear interpolation "
+                         f"(first at line {rec.line_of(first.start)})")
+        for g in gaps:
+            if not g.filled:
+                span = rec.time_s[min(g.stop, rec.n_samples - 1)] - rec.time_s[g.start]
+                notes.append(f"{name}: {g.stop - g.start} missing sample(s) from line {rec.line_of(g.start)} "
+                             f"({rec.time_s[g.start]:.3f} s, {span:.3f} s long) not filled; strides touching "
+                             "them are left out")
+                if not name.startswith("emg_"):
+                    invalid[g.start:g.stop] = True
+        if name == "cop_x_m":
+            filled = np.where(unloaded, np.nan, filled)
+        out[name] = filled
+    return out, invalid, notes
+
+
+def prepare_trajectory(rec: Recording, settings: Settings) -> PreparedTrajectory:
+    """Run steps 1-5 above on a recording.
+
+    Raises
+    ------
+    InputError
+        When no complete stride remains, or a signal needed cannot be derived.
+    """
+    sig_set, stride_set = settings.signals, settings.strides
+    step = settings.solver.step_s
+    signals, invalid, notes = _fill_gaps(rec, settings)
+    time = rec.time_s
+    heel_marks = rec.heel_strike
+
+    resample, why = needs_resampling(time, step, sig_set.sampling_tolerance)
+    if resample:
+        grid = solver_grid(time, step)
+        notes.append(f"resampled to the solver step of {step * 1000:g} ms by linear interpolation ({why}); "
+                     f"{time.size} samples became {grid.size}")
+        signals = {k: resample_linear(time, v, grid) for k, v in signals.items()}
+        invalid = resample_linear(time, invalid.astype(float), grid) > 0
+        if heel_marks is not None:
+            heel_marks = resample_events(time, heel_marks, grid)
+        time = grid
+    else:
+        time = time[0] + step * np.arange(time.size)
+    rate_hz = 1.0 / step
+
+    grf_cut = sig_set.grf_cutoff_freq_hz or sig_set.cutoff_freq_hz
+    raw_grf_y = signals["grf_y_n"].copy()
+    for name in signals:
+        if name in KINEMATIC:
+            signals[name] = lowpass_zero_lag(signals[name], rate_hz, sig_set.cutoff_freq_hz)
+        elif name in FORCE:
+            signals[name] = lowpass_zero_lag(signals[name], rate_hz, grf_cut)
+    notes.append(f"low-pass filtered (zero-lag Butterworth): kinematics at {sig_set.cutoff_freq_hz:g} Hz, "
+                 f"ground reaction at {grf_cut:g} Hz")
+
+    if "hip_acc_x_m_s2" not in signals:
+        for axis in ("x", "y"):
+            pos = signals[f"hip_{axis}_m"]
+            signals[f"hip_acc_{axis}_m_s2"] = np.gradient(np.gradient(pos, step), step)
+        notes.append("hip acceleration derived from the filtered hip position (central differences)")
+    # Forward difference, as in the Euler step (A1); the last sample repeats the one before.
+    trunk_vel = np.diff(signals["trunk_rad"]) / step
+    signals["trunk_vel_rad_s"] = np.append(trunk_vel, trunk_vel[-1])
+    for name in ("trunk_rad", "hip_rad", "knee_rad", "grf_x_n", "grf_y_n", "hip_acc_x_m_s2", "hip_acc_y_m_s2"):
+        invalid |= ~np.isfinite(signals[name])
+
+    min_phase = max(1, int(round(stride_set.min_phase_s / step)))
+    _, toe_offs = contact_events(np.where(np.isfinite(raw_grf_y), raw_grf_y, np.nan),
+                                 stride_set.heel_strike_threshold_n, stride_set.release_threshold_n, min_phase)
+    if heel_marks is not None:
+        heel = np.flatnonzero(heel_marks).astype(np.int64)
+        source = "heel_strike column"
+    else:
+        heel, _ = contact_events(raw_grf_y, stride_set.heel_strike_threshold_n, stride_set.release_threshold_n,
+                                 min_phase)
+        source = (f"vertical force rising above {stride_set.heel_strike_threshold_n:g} N after falling below "
+                  f"{stride_set.release_threshold_n:g} N")
+    if heel.size < 2:
+        raise InputError(rec.source, [f"fewer than two heel strikes found ({source}): no complete stride to "
+                                      "simulate"])
+    notes.append(f"{heel.size} heel strikes from the {source}")
+    if heel[0] > 0:
+        notes.append(f"partial stride at the start left out: {time[0]:.2f}-{time[heel[0]]:.2f} s")
+    if heel[-1] < time.size - 1:
+        notes.append(f"partial stride at the end left out: {time[heel[-1]]:.2f}-{time[-1]:.2f} s")
+
+    strides: list[Stride] = []
+    dropped: list[tuple[Stride, str]] = []
+    for a, b in zip(heel[:-1], heel[1:], strict=True):
+        to = toe_offs[(toe_offs > a) & (toe_offs < b)]
+        stride = Stride(int(a), int(b), int(to[0]) if to.size else -1)
+        duration = (b - a) * step
+        if duration < stride_set.min_stride_s or duration > stride_set.max_stride_s:
+            dropped.append((stride, f"lasts {duration:.2f} s, outside {stride_set.min_stride_s:g}-"
+                                    f"{stride_set.max_stride_s:g} s"))
+        elif invalid[a:b + 1].any():
+            bad = a + int(np.argmax(invalid[a:b + 1]))
+            dropped.append((stride, f"touches missing data that could not be filled at {time[bad]:.2f} s"))
+        else:
+            strides.append(stride)
+    for stride, reason in dropped:
+        notes.append(f"stride {time[stride.start]:.2f}-{time[stride.stop]:.2f} s left out: {reason}")
+    if not strides:
+        raise InputError(rec.source, ["no complete stride left to simulate: " + "; ".join(
+            r for _, r in dropped[:5])])
+    emg = {k[4:]: v for k, v in signals.items() if k.startswith("emg_")}
+    signals = {k: v for k, v in signals.items() if not k.startswith("emg_")}
+    return PreparedTrajectory(source=rec.source, time_s=time, step_s=step, signals=signals, valid=~invalid,
+                              heel_strikes=heel, toe_offs=toe_offs, strides=strides, dropped=dropped, notes=notes,
+                              emg=emg)
