@@ -22,7 +22,7 @@ class InputError(Exception):
     Parameters
     ----------
     source
-        The file (or option) the problems are in.
+        The file (or option) the problems are in; empty when each problem already names its file.
     problems
         One human-readable line per problem: which field or row, what was found, what was expected.
     """
@@ -33,4 +33,6 @@ class InputError(Exception):
         super().__init__(self.format())
 
     def format(self) -> str:
+        if not self.source:
+            return "\n".join(self.problems)
         return "\n".join(f"{self.source}: {p}" for p in self.problems)

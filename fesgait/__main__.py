@@ -1,0 +1,5 @@
+"""``python -m fesgait``."""
+
+from fesgait.cli.app import main
+
+main()

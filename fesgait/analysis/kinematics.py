@@ -1,0 +1,59 @@
+"""Desired and simulated motion of a batch in one layout, for the metrics that compare them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fesgait.control.loop import TrackingProblem, TrackingResult
+from fesgait.model.dynamics import ExternalInputs
+from fesgait.model.params import FloatArray
+
+
+@dataclass(frozen=True)
+class BatchMotion:
+    """Desired and simulated motion at the control steps, time-major ``(n_steps_max, n_batch)``.
+
+    Desired rates and accelerations are the forward differences the Euler step (A1) implies:
+    ``z'_n = (z_{n+1} - z_n)/h``, ``z''_n = (z_{n+2} - 2 z_{n+1} + z_n)/h^2``.
+
+    Attributes
+    ----------
+    mask
+        True at the samples that belong to each element (sample n < n_steps).
+    desired, simulated
+        ``(x1, x2, x3, x4, a2, a4)``: shank angle [rad], rate [rad/s], thigh angle [rad], rate [rad/s], shank
+        and thigh accelerations [rad/s^2].
+    inputs
+        Prescribed inputs at the same samples.
+    """
+
+    mask: np.ndarray
+    desired: tuple[FloatArray, ...]
+    simulated: tuple[FloatArray, ...]
+    inputs: ExternalInputs
+
+
+def batch_motion(problem: TrackingProblem, result: TrackingResult) -> BatchMotion:
+    """Collect the desired and simulated motion of a tracking run (:class:`BatchMotion`)."""
+    h = problem.step_s
+    n = problem.z1.shape[0] - 2
+    z1, z3 = problem.z1, problem.z3
+    desired = (z1[:n], (z1[1:n + 1] - z1[:n]) / h, z3[:n], (z3[1:n + 1] - z3[:n]) / h,
+               (z1[2:] - 2 * z1[1:n + 1] + z1[:n]) / h**2, (z3[2:] - 2 * z3[1:n + 1] + z3[:n]) / h**2)
+    s = result.states
+    simulated = (s[:n, 0], s[:n, 1], s[:n, 2], s[:n, 3], result.acceleration[:, 0], result.acceleration[:, 1])
+    inp = problem.inputs
+
+    def cut(a: FloatArray | None) -> FloatArray | None:
+        return None if a is None else a[:n]
+
+    inputs = ExternalInputs(
+        trunk_rad=inp.trunk_rad[:n], trunk_vel_rad_s=inp.trunk_vel_rad_s[:n],
+        hip_acc_x_m_s2=inp.hip_acc_x_m_s2[:n], hip_acc_y_m_s2=inp.hip_acc_y_m_s2[:n],
+        grf_x_n=inp.grf_x_n[:n], grf_y_n=inp.grf_y_n[:n],
+        cop_rel_x_m=cut(inp.cop_rel_x_m), cop_rel_y_m=cut(inp.cop_rel_y_m),
+    )
+    mask = np.arange(n)[:, None] < problem.n_steps[None, :]
+    return BatchMotion(mask=mask, desired=desired, simulated=simulated, inputs=inputs)

@@ -1,0 +1,36 @@
+"""The ``fesgait`` command: a thin typer app; each command lives in its own module."""
+
+from __future__ import annotations
+
+import typer
+
+from fesgait import __version__
+from fesgait.cli.simulate import simulate
+from fesgait.cli.validate import validate
+
+app = typer.Typer(
+    name="fesgait",
+    help="Subject-specific four-channel FES activation patterns for walking (Popovic et al. 1999 model).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+app.command()(simulate)
+app.command()(validate)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"fesgait {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print the version and exit.")) -> None:
+    """fesgait: activations of four equivalent muscles that make a subject's leg track a walking trajectory."""
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()

@@ -1,0 +1,78 @@
+"""One simulate job, from files to files: what the ``simulate`` command (and later batch runs) call.
+
+Reading, validation, simulation and atomic writing, with the provenance every output carries.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from fesgait.config.settings import Settings
+from fesgait.config.subject import Subject, load_subject
+from fesgait.errors import InputError
+from fesgait.io.hashing import file_sha256
+from fesgait.io.recording import Recording
+from fesgait.io.results_h5 import provenance, write_json, write_result_h5
+from fesgait.io.trajectory_csv import read_trajectory_csv
+from fesgait.signals.prepare import PreparedTrajectory, prepare_trajectory
+from fesgait.simulation import SimulationResult, simulate
+
+
+@dataclass
+class SimulateInputs:
+    """Validated inputs of one job."""
+
+    subject: Subject
+    recording: Recording
+    prepared: PreparedTrajectory
+    subject_path: Path
+    trajectory_path: Path
+
+
+def load_inputs(subject_path: str | Path, trajectory_path: str | Path, settings: Settings) -> SimulateInputs:
+    """Read and check both files, reporting the problems of both at once."""
+    problems: list[str] = []
+    subject = recording = None
+    try:
+        subject = load_subject(subject_path)
+    except InputError as exc:
+        problems += exc.format().splitlines()
+    try:
+        recording = read_trajectory_csv(trajectory_path)
+    except InputError as exc:
+        problems += exc.format().splitlines()
+    if problems or subject is None or recording is None:
+        raise InputError("", problems)
+    prepared = prepare_trajectory(recording, settings)
+    return SimulateInputs(subject, recording, prepared, Path(subject_path), Path(trajectory_path))
+
+
+def run_simulation(inputs: SimulateInputs, settings: Settings,
+                   progress: Callable[[int, int], None] | None = None) -> tuple[SimulationResult, dict[str, str]]:
+    """Simulate and return the result with its provenance attributes."""
+    result = simulate(inputs.subject, inputs.prepared, settings, progress)
+    attrs = provenance(result, file_sha256(inputs.subject_path), file_sha256(inputs.trajectory_path),
+                       str(inputs.subject_path), str(inputs.trajectory_path))
+    return result, attrs
+
+
+def default_output_path(subject_path: str | Path, trajectory_path: str | Path) -> Path:
+    """``<trajectory stem>.<subject stem>.h5`` in the current folder."""
+    return Path(f"{Path(trajectory_path).stem}.{Path(subject_path).stem}.h5")
+
+
+def summary_document(result: SimulationResult, attrs: dict[str, str]) -> dict[str, object]:
+    """The ``--summary-json`` document: the summary figures plus the provenance needed to trust them."""
+    keep = ("fesgait_version", "method", "grf_point", "subject_file", "subject_sha256", "trajectory_file",
+            "trajectory_sha256")
+    return {**result.summary, "provenance": {k: attrs[k] for k in keep}}
+
+
+def write_outputs(result: SimulationResult, attrs: dict[str, str], output: Path,
+                  summary_json: Path | None) -> None:
+    """Write the HDF5 result and, if asked, the JSON summary (each atomically)."""
+    write_result_h5(output, result, attrs)
+    if summary_json is not None:
+        write_json(summary_json, summary_document(result, attrs))

@@ -1,0 +1,63 @@
+"""Inverse dynamics of the same model: the joint torques and hip force a given motion needs.
+
+Used for the feasibility report (does the desired trajectory need more torque than the muscles have?) and for the
+hip joint force and torque errors of the paper's Results (desired F_H, M_H against those of the simulated motion).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fesgait.model.dynamics import ExternalInputs, bias_forces, ground_reaction_moments
+from fesgait.model.params import FloatArray, LegParams
+from fesgait.model.segments import GRAVITY_M_S2, SegmentCoefficients
+
+
+def joint_torques(p: LegParams, coef: SegmentCoefficients, x1: FloatArray, x2: FloatArray, x3: FloatArray,
+                  x4: FloatArray, a2: FloatArray, a4: FloatArray, ext: ExternalInputs
+                  ) -> tuple[FloatArray, FloatArray]:
+    """Net knee and hip joint torques ``M_K, M_H`` [N m] (flexion positive) that produce a motion.
+
+    From eqs. (1)-(3): ``M q'' + C = Q_grf + (-M_K, M_K + M_H)``.
+
+    Parameters
+    ----------
+    x1, x2, x3, x4
+        Shank angle [rad], rate [rad/s], thigh angle [rad], rate [rad/s].
+    a2, a4
+        Shank and thigh angular accelerations [rad/s^2].
+    ext
+        Prescribed inputs at the same samples.
+    """
+    c = np.cos(x3 - x1)
+    mq_s = coef.a1 * a2 + coef.a2 * c * a4
+    mq_t = coef.a2 * c * a2 + coef.b1 * a4
+    c_s, c_t = bias_forces(coef, x1, x2, x3, x4, ext)
+    q_s, q_t = ground_reaction_moments(p, x1, x3, ext)
+    m_k = q_s - c_s - mq_s
+    m_h = mq_t + c_t - q_t - m_k
+    return m_k, m_h
+
+
+def hip_joint_force(p: LegParams, x1: FloatArray, x2: FloatArray, x3: FloatArray, x4: FloatArray,
+                    a2: FloatArray, a4: FloatArray, ext: ExternalInputs) -> tuple[FloatArray, FloatArray]:
+    """Force of the body on the leg at the hip, ``F_H = sum(m a_COM) + m g e_y - F_G`` [N] (x, y).
+
+    Newton's second law for the whole leg, with the centre-of-mass accelerations from the hip acceleration and
+    the segment motion.
+    """
+    ms, ds = p.shank_mass_kg, p.shank_com_m
+    mt, lt, dt = p.thigh_mass_kg, p.thigh_length_m, p.thigh_com_m
+
+    def point_acc(r: FloatArray, phi: FloatArray, rate: FloatArray, acc: FloatArray
+                  ) -> tuple[FloatArray, FloatArray]:
+        s, co = np.sin(phi), np.cos(phi)
+        return r * (-s * acc - co * rate**2), r * (co * acc - s * rate**2)
+
+    tx, ty = point_acc(dt, x3, x4, a4)
+    kx, ky = point_acc(lt, x3, x4, a4)
+    sx, sy = point_acc(ds, x1, x2, a2)
+    ax, ay = ext.hip_acc_x_m_s2, ext.hip_acc_y_m_s2
+    fx = mt * (ax + tx) + ms * (ax + kx + sx) - ext.grf_x_n
+    fy = mt * (ay + ty) + ms * (ay + ky + sy) + (mt + ms) * GRAVITY_M_S2 - ext.grf_y_n
+    return fx, fy

@@ -1,0 +1,222 @@
+"""``fesgait simulate`` as a function: subject + prepared trajectory + settings -> :class:`SimulationResult`.
+
+This module only wires the stages together (signals -> control -> analysis); it reads and writes no files.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from fesgait.analysis.feasibility import Shortfall, range_of_motion_shortfall, torque_shortfall
+from fesgait.analysis.kinematics import batch_motion
+from fesgait.analysis.stability import stride_status
+from fesgait.analysis.tracking_errors import angle_errors, stride_errors
+from fesgait.config.settings import Settings
+from fesgait.config.subject import Subject
+from fesgait.control.loop import ControllerSettings, TrackingProblem, TrackingResult, track
+from fesgait.errors import InputError
+from fesgait.model.params import CHANNELS, FloatArray
+from fesgait.signals.batch import GrfPoint, build_tracking_problem
+from fesgait.signals.prepare import PreparedTrajectory
+
+#: Per-stride columns of ``/strides/errors`` and their units, in order.
+ERROR_COLUMNS: tuple[tuple[str, str], ...] = (
+    *((f"{j}_error_{s}_rad", "rad") for j in ("knee", "hip") for s in ("mean", "sd", "max")),
+    *((f"hip_force_error_{s}_n", "N") for s in ("mean", "sd", "max")),
+    *((f"hip_torque_error_{s}_nm", "N m") for s in ("mean", "sd", "max")),
+    *((f"saturation_{c}", "fraction") for c in CHANNELS),
+    ("cost", "deg^2 s or rad^2 s (tracking unit), plus activation^2 s"),
+)
+
+#: Per-stride feasibility checks, the unit of their ``worst`` figure.
+FEASIBILITY_CHECKS: dict[str, str] = {
+    "knee_range": "rad", "hip_range": "rad", "trunk_range": "rad", "knee_torque": "N m", "hip_torque": "N m",
+}
+
+
+@dataclass
+class SimulationResult:
+    """Everything ``simulate`` computed, on the trajectory's solver grid (``n_samples``) and per stride.
+
+    Attributes
+    ----------
+    time_s
+        Grid times [s], ``(n_samples,)``.
+    activation
+        ``(n_samples, 4)`` activations [0-1] in :data:`fesgait.model.params.CHANNELS` order; NaN outside the
+        simulated strides.
+    angles
+        ``knee_desired``, ``knee_simulated``, ``hip_desired``, ``hip_simulated`` [rad], ``(n_samples,)``; the
+        simulated ones NaN outside strides.
+    torques
+        ``knee_active``, ``knee_passive``, ``knee_net`` and the hip ones [N m], flexion positive,
+        ``net = active + passive`` (the passive part is ``-M^r`` of eqs. 10-11).
+    bound_hit
+        ``(n_samples, 2)`` True where the simulated knee / hip was clipped at a range-of-motion bound.
+    strides_start, strides_stop, strides_toe_off
+        Sample indices per stride (``[start, stop)``; toe-off -1 when none was found).
+    status
+        ``"ok"`` or ``"unstable: <reason>"`` per stride.
+    errors
+        Per-stride figures keyed as :data:`ERROR_COLUMNS`.
+    feasibility
+        Per-stride :class:`Shortfall` keyed as :data:`FEASIBILITY_CHECKS`.
+    summary
+        Figures over all strides (see :func:`summarise`).
+    grf_point
+        ``"cop"`` or ``"shank-end"``: where the ground reaction was applied.
+    notes
+        What was done to the data and why, one line each.
+    """
+
+    time_s: FloatArray
+    activation: FloatArray
+    angles: dict[str, FloatArray]
+    torques: dict[str, FloatArray]
+    bound_hit: np.ndarray
+    strides_start: np.ndarray
+    strides_stop: np.ndarray
+    strides_toe_off: np.ndarray
+    status: list[str]
+    errors: dict[str, FloatArray]
+    feasibility: dict[str, Shortfall]
+    summary: dict[str, Any]
+    grf_point: GrfPoint
+    method: str
+    settings: Settings
+    subject: Subject
+    notes: list[str] = field(default_factory=list)
+    emg: dict[str, FloatArray] = field(default_factory=dict)
+
+
+def resolve_grf_point(prep: PreparedTrajectory, requested: str) -> tuple[GrfPoint, str]:
+    """Turn the ``grf_point`` setting into the point used, with the reason for the record."""
+    missing = [c for c in ("cop_x_m", "hip_x_m", "hip_y_m") if c not in prep.signals]
+    if requested == "shank-end":
+        return "shank-end", "ground reaction applied at the shank's end (point G), as requested"
+    if requested == "cop":
+        if missing:
+            raise InputError(prep.source, [
+                f"grf_point cop needs the columns cop_x_m, hip_x_m and hip_y_m; missing: {', '.join(missing)}"])
+        return "cop", "ground reaction applied at the centre of pressure, as requested"
+    if not missing:
+        return "cop", "ground reaction applied at the centre of pressure (the trajectory has one)"
+    return "shank-end", (f"ground reaction applied at the shank's end (point G): the trajectory has no "
+                         f"{', '.join(missing)}")
+
+
+def controller_settings(settings: Settings) -> ControllerSettings:
+    """The numerical core's view of the solver settings."""
+    s = settings.solver
+    scale = 180.0 / np.pi if s.tracking_unit == "deg" else 1.0
+    return ControllerSettings(method=s.method, lambda_1=s.lambda_1, lambda_2=s.lambda_2, tracking_scale=scale)
+
+
+def summarise(errors: dict[str, FloatArray], knee_err: FloatArray, hip_err: FloatArray, mask: np.ndarray,
+              status: list[str], activation: FloatArray) -> dict[str, Any]:
+    """Figures over every sample of every stride (the paper's definition over the whole walking sequence)."""
+    k = knee_err[mask & np.isfinite(knee_err)]
+    h = hip_err[mask & np.isfinite(hip_err)]
+    u = activation[np.isfinite(activation[:, 0])]
+
+    def stat(x: FloatArray, f: Callable[[FloatArray], Any]) -> float:
+        return float(f(x)) if x.size else float("nan")
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return {
+            "knee_error_mean_rad": stat(k, np.mean), "knee_error_sd_rad": stat(k, np.std),
+            "knee_error_max_rad": stat(k, np.max),
+            "hip_error_mean_rad": stat(h, np.mean), "hip_error_sd_rad": stat(h, np.std),
+            "hip_error_max_rad": stat(h, np.max),
+            "hip_force_error_mean_n": float(np.nanmean(errors["hip_force_error_mean_n"])),
+            "hip_torque_error_mean_nm": float(np.nanmean(errors["hip_torque_error_mean_nm"])),
+            "strides_total": len(status),
+            "strides_unstable": sum(s != "ok" for s in status),
+            "saturation_fraction": {c: stat(u[:, i] >= 1.0 - 1e-9, np.mean) for i, c in enumerate(CHANNELS)},
+        }
+
+
+def simulate(subject: Subject, prep: PreparedTrajectory, settings: Settings,
+             progress: Callable[[int, int], None] | None = None) -> SimulationResult:
+    """Compute the activations that make ``subject``'s leg track every stride of ``prep``.
+
+    Parameters
+    ----------
+    subject
+        Validated subject.
+    prep
+        Trajectory on the solver grid (:func:`fesgait.signals.prepare.prepare_trajectory`).
+    settings
+        All settings; ``settings.solver.step_s`` must equal ``prep.step_s``.
+    progress
+        Optional ``progress(step, total)`` callback from the time loop.
+    """
+    if abs(prep.step_s - settings.solver.step_s) > 1e-12:
+        raise ValueError("trajectory was prepared with another solver step")
+    params = subject.to_leg_params()
+    grf_point, why = resolve_grf_point(prep, settings.solver.grf_point)
+    problem = build_tracking_problem(prep, prep.strides, params, grf_point, settings.solver.floor_y_m)
+    ctrl = controller_settings(settings)
+    result = track(params, problem, ctrl, progress)
+    motion = batch_motion(problem, result)
+    errors = stride_errors(params, motion, result, prep.step_s, ctrl.lambda_1, ctrl.lambda_2, ctrl.tracking_scale)
+    rom = subject.range_of_motion.trunk
+    feasibility = range_of_motion_shortfall(params, motion, np.deg2rad(rom.min_deg), np.deg2rad(rom.max_deg))
+    feasibility |= torque_shortfall(params, motion)
+    status = stride_status(params, motion, result, prep.step_s, settings.stability.max_error_rad,
+                           settings.stability.max_pinned_s)
+    knee_err, hip_err = angle_errors(motion)
+    out = _to_recording_grid(prep, problem, result)
+    summary = summarise(errors, knee_err, hip_err, motion.mask, status, out["activation"])
+    summary["grf_point"] = grf_point
+    summary["method"] = settings.solver.method
+    return SimulationResult(
+        time_s=prep.time_s, activation=out["activation"],
+        angles={k: out[k] for k in ("knee_desired", "knee_simulated", "hip_desired", "hip_simulated")},
+        torques={k: out[k] for k in ("knee_active", "knee_passive", "knee_net", "hip_active", "hip_passive",
+                                     "hip_net")},
+        bound_hit=out["bound_hit"],
+        strides_start=np.array([s.start for s in prep.strides]),
+        strides_stop=np.array([s.stop for s in prep.strides]),
+        strides_toe_off=np.array([s.toe_off for s in prep.strides]),
+        status=status, errors=errors, feasibility=feasibility, summary=summary, grf_point=grf_point,
+        method=settings.solver.method, settings=settings, subject=subject, notes=[*prep.notes, why], emg=prep.emg,
+    )
+
+
+def _to_recording_grid(prep: PreparedTrajectory, problem: TrackingProblem, result: TrackingResult
+                       ) -> dict[str, Any]:
+    """Scatter the batch (stride-major rows) back onto the recording's samples."""
+    n = prep.time_s.size
+    nan = np.full(n, np.nan)
+    out: dict[str, Any] = {
+        "activation": np.full((n, 4), np.nan), "bound_hit": np.zeros((n, 2), bool),
+        **{k: nan.copy() for k in ("knee_simulated", "hip_simulated", "knee_active", "knee_passive", "knee_net",
+                                   "hip_active", "hip_passive", "hip_net")},
+    }
+    z1, z3 = prep.desired_segment_angles()
+    out["knee_desired"] = z3 - z1
+    out["hip_desired"] = z3 - prep.signals["trunk_rad"] - np.pi
+    trunk = problem.inputs.trunk_rad
+    for b, stride in enumerate(prep.strides):
+        a, m = stride.start, stride.n_samples
+        sl = slice(a, a + m)
+        x1, x3 = result.states[:m, 0, b], result.states[:m, 2, b]
+        out["knee_simulated"][sl] = x3 - x1
+        out["hip_simulated"][sl] = x3 - trunk[:m, b] - np.pi
+        out["activation"][sl] = result.activation[:m, :, b]
+        out["knee_active"][sl] = result.active_torque[:m, 0, b]
+        out["hip_active"][sl] = result.active_torque[:m, 1, b]
+        out["knee_passive"][sl] = -result.passive_torque[:m, 0, b]
+        out["hip_passive"][sl] = -result.passive_torque[:m, 1, b]
+        out["bound_hit"][sl, 0] = result.knee_bound_hit[:m, b]
+        out["bound_hit"][sl, 1] = result.hip_bound_hit[:m, b]
+    out["knee_net"] = out["knee_active"] + out["knee_passive"]
+    out["hip_net"] = out["hip_active"] + out["hip_passive"]
+    return out
