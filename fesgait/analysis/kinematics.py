@@ -3,12 +3,24 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from fesgait.control.loop import TrackingProblem, TrackingResult
 from fesgait.model.dynamics import ExternalInputs
 from fesgait.model.params import FloatArray
+
+
+class SegmentMotion(NamedTuple):
+    """Shank and thigh motion: angles [rad], rates [rad/s], accelerations [rad/s^2]."""
+
+    x1: FloatArray
+    x2: FloatArray
+    x3: FloatArray
+    x4: FloatArray
+    a2: FloatArray
+    a4: FloatArray
 
 
 @dataclass(frozen=True)
@@ -23,15 +35,15 @@ class BatchMotion:
     mask
         True at the samples that belong to each element (sample n < n_steps).
     desired, simulated
-        ``(x1, x2, x3, x4, a2, a4)``: shank angle [rad], rate [rad/s], thigh angle [rad], rate [rad/s], shank
+        :class:`SegmentMotion`: shank angle [rad], rate [rad/s], thigh angle [rad], rate [rad/s], shank
         and thigh accelerations [rad/s^2].
     inputs
         Prescribed inputs at the same samples.
     """
 
     mask: np.ndarray
-    desired: tuple[FloatArray, ...]
-    simulated: tuple[FloatArray, ...]
+    desired: SegmentMotion
+    simulated: SegmentMotion
     inputs: ExternalInputs
 
 
@@ -40,10 +52,11 @@ def batch_motion(problem: TrackingProblem, result: TrackingResult) -> BatchMotio
     h = problem.step_s
     n = problem.z1.shape[0] - 2
     z1, z3 = problem.z1, problem.z3
-    desired = (z1[:n], (z1[1:n + 1] - z1[:n]) / h, z3[:n], (z3[1:n + 1] - z3[:n]) / h,
+    desired = SegmentMotion(z1[:n], (z1[1:n + 1] - z1[:n]) / h, z3[:n], (z3[1:n + 1] - z3[:n]) / h,
                (z1[2:] - 2 * z1[1:n + 1] + z1[:n]) / h**2, (z3[2:] - 2 * z3[1:n + 1] + z3[:n]) / h**2)
     s = result.states
-    simulated = (s[:n, 0], s[:n, 1], s[:n, 2], s[:n, 3], result.acceleration[:, 0], result.acceleration[:, 1])
+    simulated = SegmentMotion(s[:n, 0], s[:n, 1], s[:n, 2], s[:n, 3], result.acceleration[:, 0],
+                              result.acceleration[:, 1])
     inp = problem.inputs
 
     def cut(a: FloatArray | None) -> FloatArray | None:

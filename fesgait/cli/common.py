@@ -43,7 +43,7 @@ def handle_errors(func: F) -> F:
         except KeyboardInterrupt:
             err_console.print("interrupted; no output was written")
             raise typer.Exit(130) from None
-        except Exception as exc:  # noqa: BLE001 - the last line of defence: report, never a bare traceback
+        except Exception as exc:  # the last line of defence: report, never a bare traceback
             err_console.print(f"[bold red]internal error:[/] {type(exc).__name__}: {exc}", soft_wrap=True)
             err_console.print(traceback.format_exc(), markup=False, soft_wrap=True)
             raise typer.Exit(ExitCode.INTERNAL_ERROR) from None

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 
 import typer
@@ -15,18 +15,18 @@ from fesgait.io.atomic import check_can_write
 from fesgait.jobs import default_output_path, load_inputs, run_simulation, write_outputs
 
 
-class MethodChoice(str, Enum):
+class MethodChoice(StrEnum):
     exact = "exact"
     clip = "clip"
 
 
-class GrfPointChoice(str, Enum):
+class GrfPointChoice(StrEnum):
     auto = "auto"
     cop = "cop"
     shank_end = "shank-end"
 
 
-class UnitChoice(str, Enum):
+class UnitChoice(StrEnum):
     deg = "deg"
     rad = "rad"
 

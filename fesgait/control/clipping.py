@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from fesgait.model.params import FloatArray
+from fesgait.model.params import BoolArray, FloatArray
 
 
 def clip_to_range_of_motion(
     x1: FloatArray, x2: FloatArray, x3: FloatArray, x4: FloatArray,
     trunk_rad: FloatArray, trunk_vel_rad_s: FloatArray,
     knee_min_rad: FloatArray, knee_max_rad: FloatArray, hip_min_rad: FloatArray, hip_max_rad: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, BoolArray, BoolArray]:
     """Clip a state to the joint ranges of motion.
 
     Parameters

@@ -21,11 +21,10 @@ from numpy.typing import NDArray
 from fesgait.control.clipping import clip_to_range_of_motion
 from fesgait.control.onestep import activations_from_torques, solve_clip, solve_exact, step_problem
 from fesgait.model.dynamics import ExternalInputs, dynamics_terms
-from fesgait.model.params import FloatArray, LegParams
+from fesgait.model.params import BoolArray, FloatArray, LegParams
 from fesgait.model.segments import segment_coefficients
 
 Method = Literal["exact", "clip"]
-BoolArray = NDArray[np.bool_]
 
 
 @dataclass(frozen=True)
@@ -177,7 +176,7 @@ def track(
     hip_hit = np.zeros((n_total - 1, n_batch), bool)
     failed = np.full(n_batch, -1, np.int64)
     no_target = ~(np.isfinite(problem.z1[2:]) & np.isfinite(problem.z3[2:]))
-    any_no_target = no_target.any(axis=1)
+    any_no_target: BoolArray = np.asarray(no_target.any(axis=1))
 
     x1, x2, x3, x4 = initial_state(problem.z1, problem.z3, h)
     states[0] = (x1, x2, x3, x4)

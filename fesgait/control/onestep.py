@@ -15,8 +15,7 @@ with ``e = y - z_{n+2}``.  Two minimisers are offered:
   columns of G, so r depends on the four activations only through the two net torques
   ``tau_K = F_1 u_1 - F_2 u_2`` and ``tau_H = F_3 u_3 - F_4 u_4``; for lambda > 0 the cheapest way to make a net
   torque never co-contracts, which turns the problem into a convex, piecewise-quadratic problem in two variables
-  on the box ``[-F_2, F_1] x [-F_4, F_3]``.  Its minimiser is found exactly by enumerating the four sign
-  quadrants and, in each, the interior stationary point and the four edge minimisers.
+  on the box ``[-F_2, F_1] x [-F_4, F_3]``, whose minimiser is found exactly (see the function).
 * :func:`solve_clip` is the paper's rule: the unconstrained stationary point (A9), then each activation clipped
   to [0, 1] (A10).  It is kept to reproduce the paper; it is *not* the minimiser of r over the box.
 
@@ -111,6 +110,15 @@ def solve_exact(prob: StepProblem) -> tuple[FloatArray, FloatArray]:
     """Exact minimiser of (A7) over [0, 1]^4, returned as net joint torques ``(tau_K, tau_H)`` [N m].
 
     Use :func:`activations_from_torques` for the four activations.  Requires lambda >= 0.
+
+    The reduced cost ``f(tau) = s^2 |e + Gt tau|^2 + pen_K(tau_K) + pen_H(tau_H)``, with
+    ``pen_K = lambda_1 tau_K^2 / F_1^2`` for ``tau_K >= 0`` and ``lambda_1 tau_K^2 / F_2^2`` below, is convex and
+    continuously differentiable on the box ``[-F_2, F_1] x [-F_4, F_3]``.  Hence:
+
+    1. if the stationary point of one sign quadrant's quadratic lies in that quadrant (and the box), it is the
+       global minimiser;
+    2. otherwise the minimiser lies on the outer boundary of the box; on each of its four edges the cost is a
+       one-dimensional convex piecewise quadratic whose minimiser follows from the sign of its slope at 0.
     """
     f1, f2, f3, f4 = (np.asarray(f, float) for f in prob.capacity)
     s2 = prob.tracking_scale**2
@@ -120,47 +128,50 @@ def solve_exact(prob: StepProblem) -> tuple[FloatArray, FloatArray]:
     h22 = s2 * (prob.g12 * prob.g12 + prob.g22 * prob.g22)
     q1 = s2 * (prob.g11 * prob.e1 + prob.g21 * prob.e3)
     q2 = s2 * (prob.g12 * prob.e1 + prob.g22 * prob.e3)
-
-    # Quadrants on a leading axis of 4: (tau_K sign, tau_H sign) = (+,+), (+,-), (-,+), (-,-).
+    # Penalty curvatures per side; a muscle without capacity gets none (its side of the box is [0, 0]).
     with np.errstate(divide="ignore"):
         pk = np.where(f1 > MIN_CAPACITY_NM, prob.lambda_1 / np.maximum(f1, MIN_CAPACITY_NM) ** 2, 0.0)
         nk = np.where(f2 > MIN_CAPACITY_NM, prob.lambda_1 / np.maximum(f2, MIN_CAPACITY_NM) ** 2, 0.0)
         ph = np.where(f3 > MIN_CAPACITY_NM, prob.lambda_2 / np.maximum(f3, MIN_CAPACITY_NM) ** 2, 0.0)
         nh = np.where(f4 > MIN_CAPACITY_NM, prob.lambda_2 / np.maximum(f4, MIN_CAPACITY_NM) ** 2, 0.0)
-    zero = np.zeros_like(f1)
+
+    # 1. Stationary points of the four quadrants (+,+), (+,-), (-,+), (-,-), stacked on a leading axis.
     a11 = h11 + np.stack([pk, pk, nk, nk])
     a22 = h22 + np.stack([ph, nh, ph, nh])
-    lo_k = np.stack([zero, zero, -f2, -f2])
-    hi_k = np.stack([f1, f1, zero, zero])
-    lo_h = np.stack([zero, -f4, zero, -f4])
-    hi_h = np.stack([f3, zero, f3, zero])
-
-    def value(tk: FloatArray, th: FloatArray) -> FloatArray:
-        return tk * (a11 * tk + 2.0 * (h12 * th + q1)) + th * (a22 * th + 2.0 * q2)
-
-    inv_a11, inv_a22 = 1.0 / a11, 1.0 / a22
-    # Interior stationary point of each quadrant's quadratic.
     det = a11 * a22 - h12 * h12
-    tk_i = (h12 * q2 - a22 * q1) / det
-    th_i = (h12 * q1 - a11 * q2) / det
-    inside = (tk_i >= lo_k) & (tk_i <= hi_k) & (th_i >= lo_h) & (th_i <= hi_h)
-    best_k = np.clip(tk_i, lo_k, hi_k)
-    best_h = np.clip(th_i, lo_h, hi_h)
-    best_v = np.where(inside, value(best_k, best_h), np.inf)
-    # Edge minimisers: one torque at a bound, the other minimised and clipped.
-    for fixed_k in (lo_k, hi_k):
-        th = np.clip(-(q2 + h12 * fixed_k) * inv_a22, lo_h, hi_h)
-        v = value(fixed_k, th)
+    tk = (h12 * q2 - a22 * q1) / det
+    th = (h12 * q1 - a11 * q2) / det
+    tol_k = 1e-12 * (f1 + f2 + 1.0)
+    tol_h = 1e-12 * (f3 + f4 + 1.0)
+    sign_k = np.array([1.0, 1.0, -1.0, -1.0]).reshape((4,) + (1,) * np.ndim(tk[0]))
+    sign_h = np.array([1.0, -1.0, 1.0, -1.0]).reshape(sign_k.shape)
+    inside = ((sign_k * tk >= -tol_k) & (tk <= f1 + tol_k) & (tk >= -f2 - tol_k)
+              & (sign_h * th >= -tol_h) & (th <= f3 + tol_h) & (th >= -f4 - tol_h))
+    quad = np.argmax(inside, axis=0)[None]
+    found = np.any(inside, axis=0)
+    tk_in = np.clip(np.take_along_axis(tk, quad, 0)[0], -f2, f1)
+    th_in = np.clip(np.take_along_axis(th, quad, 0)[0], -f4, f3)
+    if found.all():
+        return tk_in, th_in
+
+    # 2. Edges of the box: one torque at a bound, the other at its 1-D minimiser.
+    def other(b: FloatArray, curv_pos: FloatArray, curv_neg: FloatArray, hi: FloatArray, lo: FloatArray,
+              h_diag: FloatArray) -> FloatArray:
+        return np.where(b < 0, np.minimum(-b / (h_diag + curv_pos), hi), np.maximum(-b / (h_diag + curv_neg), lo))
+
+    def cost(k: FloatArray, h: FloatArray) -> FloatArray:
+        pen = np.where(k > 0, pk, nk) * k * k + np.where(h > 0, ph, nh) * h * h
+        return k * (h11 * k + 2.0 * (h12 * h + q1)) + h * (h22 * h + 2.0 * q2) + pen
+
+    edges = [(k, other(h12 * k + q2, ph, nh, f3, -f4, h22)) for k in (f1, -f2)]
+    edges += [(other(h12 * h + q1, pk, nk, f1, -f2, h11), h) for h in (f3, -f4)]
+    best_k, best_h = edges[0]
+    best_v = cost(best_k, best_h)
+    for k_e, h_e in edges[1:]:
+        v = cost(k_e, h_e)
         take = v < best_v
-        best_k, best_h, best_v = np.where(take, fixed_k, best_k), np.where(take, th, best_h), np.minimum(v, best_v)
-    for fixed_h in (lo_h, hi_h):
-        tk = np.clip(-(q1 + h12 * fixed_h) * inv_a11, lo_k, hi_k)
-        v = value(tk, fixed_h)
-        take = v < best_v
-        best_k, best_h, best_v = np.where(take, tk, best_k), np.where(take, fixed_h, best_h), np.minimum(v, best_v)
-    # Best quadrant.
-    q = np.argmin(best_v, axis=0)[None]
-    return np.take_along_axis(best_k, q, 0)[0], np.take_along_axis(best_h, q, 0)[0]
+        best_k, best_h, best_v = np.where(take, k_e, best_k), np.where(take, h_e, best_h), np.minimum(v, best_v)
+    return np.where(found, tk_in, best_k), np.where(found, th_in, best_h)
 
 
 def solve_clip(prob: StepProblem) -> tuple[FloatArray, FloatArray]:

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 
 #: Order of the four equivalent muscles everywhere in fesgait (rows of ``c``, columns of activations).
 CHANNELS: tuple[str, str, str, str] = ("knee_flexor", "knee_extensor", "hip_flexor", "hip_extensor")

@@ -16,6 +16,7 @@ The desired segment angles follow from the joint angles (``docs/conventions.md``
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -177,7 +178,7 @@ def prepare_trajectory(rec: Recording, settings: Settings) -> PreparedTrajectory
     for name in ("trunk_rad", "hip_rad", "knee_rad", "grf_x_n", "grf_y_n", "hip_acc_x_m_s2", "hip_acc_y_m_s2"):
         invalid |= ~np.isfinite(signals[name])
 
-    min_phase = max(1, int(round(stride_set.min_phase_s / step)))
+    min_phase = max(1, round(stride_set.min_phase_s / step))
     _, toe_offs = contact_events(np.where(np.isfinite(raw_grf_y), raw_grf_y, np.nan),
                                  stride_set.heel_strike_threshold_n, stride_set.release_threshold_n, min_phase)
     if heel_marks is not None:
@@ -199,7 +200,7 @@ def prepare_trajectory(rec: Recording, settings: Settings) -> PreparedTrajectory
 
     strides: list[Stride] = []
     dropped: list[tuple[Stride, str]] = []
-    for a, b in zip(heel[:-1], heel[1:], strict=True):
+    for a, b in itertools.pairwise(heel):
         to = toe_offs[(toe_offs > a) & (toe_offs < b)]
         stride = Stride(int(a), int(b), int(to[0]) if to.size else -1)
         duration = (b - a) * step

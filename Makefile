@@ -1,0 +1,33 @@
+# Set-up and everyday commands.  `make demo` and `make test` each install what they need first.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+
+.PHONY: install demo test lint bench clean
+
+$(BIN)/fesgait: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	@touch $@
+
+install: $(BIN)/fesgait
+
+# The main job on the shipped example: the able-bodied subject on the generated 230-stride trajectory.
+demo: install
+	@mkdir -p out
+	$(BIN)/fesgait simulate subjects/able-bodied.yaml trajectories/treadmill-230.csv \
+		-o out/demo.h5 --summary-json out/demo-summary.json --force
+
+lint: install
+	$(BIN)/ruff check fesgait tests benchmarks
+	$(BIN)/mypy
+
+test: lint
+	$(BIN)/pytest -q
+
+bench: install
+	$(BIN)/python benchmarks/bench_simulate.py
+
+clean:
+	rm -rf out build *.egg-info .pytest_cache .mypy_cache .ruff_cache

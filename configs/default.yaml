@@ -1,0 +1,46 @@
+# Every setting of `fesgait simulate` with its default.  Precedence: command-line flag, then a config file
+# given with --config, then these defaults.  A config file may hold any subset; unknown keys are errors.
+
+solver:
+  # exact: minimiser of the per-step cost (A7) over [0,1]^4; clip: the paper's solve-then-clip (A9-A10)
+  method: exact
+  # solver step h [s]; the paper used 10 ms
+  step_s: 0.01
+  # unit of the angle errors in the cost; lambda = 1 with degrees is the paper's setting
+  tracking_unit: deg
+  # weight of the knee activations in the cost [-]
+  lambda_1: 1.0
+  # weight of the hip activations in the cost [-]
+  lambda_2: 1.0
+  # where the ground reaction acts: the centre of pressure, the shank's end (the paper's point G), or auto (the centre of pressure when the trajectory has one)
+  grf_point: auto
+  # height of the floor in the trajectory's frame [m]
+  floor_y_m: 0.0
+
+signals:
+  # zero-lag low-pass cut-off of the kinematics (angles, hip motion) [Hz]; the paper filtered at 5 Hz
+  cutoff_freq_hz: 5.0
+  # cut-off of the ground reaction force and centre of pressure [Hz]; null: the kinematics cut-off (the same filter for both avoids artefacts in the torques)
+  grf_cutoff_freq_hz: null
+  # longest run of missing samples to interpolate [s]
+  max_gap_fill_s: 0.05
+  # largest relative deviation of a sample interval from the solver step accepted without resampling [-]
+  sampling_tolerance: 0.01
+
+strides:
+  # vertical force rising above this marks a heel strike [N]
+  heel_strike_threshold_n: 20.0
+  # the force must fall below this (foot off) before the next heel strike [N]
+  release_threshold_n: 10.0
+  # stances or swings shorter than this are noise [s]
+  min_phase_s: 0.05
+  # shorter strides are left out and reported [s]
+  min_stride_s: 0.4
+  # longer strides are left out and reported [s]
+  max_stride_s: 3.0
+
+stability:
+  # a knee or hip error beyond this marks the stride unstable [rad]
+  max_error_rad: 0.5
+  # a joint held at a range-of-motion bound for longer than this, while the desired angle is inside the range, marks the stride unstable [s]
+  max_pinned_s: 0.1
