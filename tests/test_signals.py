@@ -1,0 +1,79 @@
+"""Signal preparation: gait events, gaps, resampling and filtering, on real and constructed signals."""
+
+from __future__ import annotations
+
+import numpy as np
+from _support import CSU_LONG_GRF, CSU_TRIAL, need
+
+from fesgait.config.settings import Settings
+from fesgait.io.marker_table import read_marker_table
+from fesgait.signals.events import contact_events
+from fesgait.signals.filtering import lowpass_zero_lag
+from fesgait.signals.gaps import fill_short_gaps
+from fesgait.signals.prepare import prepare_trajectory
+from fesgait.signals.resample import needs_resampling, resample_linear, solver_grid
+
+
+def test_heel_strikes_on_the_long_csu_force_record() -> None:
+    data = np.loadtxt(need(CSU_LONG_GRF), delimiter=",")
+    t, f = data[:, 0], data[:, 1]
+    heel, toe = contact_events(f, 20.0, 10.0, min_phase_samples=5)
+    # SOURCE.md: about 46 strides in 55.6 s; the swing force drifts below 0 N (to about -23 N).
+    assert 44 <= heel.size <= 48
+    stride = np.diff(t[heel])
+    assert 1.1 < stride.mean() < 1.3 and stride.std() < 0.05
+    # Toe-offs alternate with heel strikes; stance lasts about 60% of the stride.
+    stance = [t[toe[toe > h][0]] - t[h] for h in heel[:-1]]
+    assert 0.5 < np.mean(stance) / stride.mean() < 0.7
+
+
+def test_hysteresis_ignores_noise_around_the_threshold() -> None:
+    f = np.r_[np.zeros(20), 800 * np.ones(60), np.zeros(20), 800 * np.ones(60), np.zeros(20)]
+    f[20:30] = [21, 19, 22, 18, 25, 15, 21, 19, 22, 18]  # chatter across 20 N while loading, never below 10 N
+    heel, toe = contact_events(f, 20.0, 10.0)
+    # One heel strike per contact; a single 20 N threshold would give five at 20-28.
+    assert list(heel) == [20, 100]
+    assert list(toe) == [80, 160]
+
+
+def test_short_gaps_are_filled_long_ones_kept() -> None:
+    t = np.arange(100) * 0.01
+    x = np.sin(t)
+    x[10:13] = np.nan   # 0.03 s
+    x[50:60] = np.nan   # 0.10 s
+    filled, gaps = fill_short_gaps(x, t, 0.05)
+    assert np.all(np.isfinite(filled[10:13])) and np.all(np.isnan(filled[50:60]))
+    np.testing.assert_allclose(filled[10:13], np.sin(t[10:13]), atol=1e-4)
+    assert [(g.start, g.stop, g.filled) for g in gaps] == [(10, 13, True), (50, 60, False)]
+
+
+def test_uneven_sampling_is_detected_and_resampled() -> None:
+    data = np.loadtxt(need(CSU_LONG_GRF), delimiter=",")
+    t = data[:, 0]
+    resample, why = needs_resampling(t, 0.01, 0.01)
+    assert resample and "uneven" in why
+    grid = solver_grid(t, 0.01)
+    np.testing.assert_allclose(np.diff(grid), 0.01)
+    y = resample_linear(t, 2 * t + 1, grid)
+    np.testing.assert_allclose(y, 2 * grid + 1, atol=1e-9)
+
+
+def test_zero_lag_filter_keeps_the_phase_and_removes_noise() -> None:
+    t = np.arange(0, 5, 0.01)
+    slow = np.sin(2 * np.pi * 1.0 * t)
+    noise = 0.2 * np.sin(2 * np.pi * 30.0 * t)
+    out = lowpass_zero_lag(slow + noise, 100.0, 5.0)
+    inner = slice(50, -50)
+    # No lag: the 1 Hz component peaks where it did; the 30 Hz component is gone.
+    assert np.max(np.abs(out[inner] - slow[inner])) < 0.02
+
+
+def test_csu_trial_gives_two_strides_and_reports_the_partial_ones() -> None:
+    rec = read_marker_table(need(CSU_TRIAL))
+    prep = prepare_trajectory(rec, Settings())
+    # SOURCE.md: right heel strikes near 7.21, 8.41 and 9.60 s.
+    np.testing.assert_allclose(prep.time_s[prep.heel_strikes], [7.21, 8.41, 9.60], atol=0.015)
+    assert len(prep.strides) == 2
+    assert any("partial stride at the start" in n for n in prep.notes)
+    assert any("partial stride at the end" in n for n in prep.notes)
+    assert any(n.startswith("knee_rad: filled") for n in prep.notes)  # marker gaps filled and reported
