@@ -15,7 +15,7 @@ import numpy as np
 from fesgait.analysis.feasibility import Shortfall, range_of_motion_shortfall, torque_shortfall
 from fesgait.analysis.kinematics import batch_motion
 from fesgait.analysis.stability import stride_status
-from fesgait.analysis.tracking_errors import angle_errors, stride_errors
+from fesgait.analysis.tracking_errors import SATURATED_AT, angle_errors, stride_errors
 from fesgait.config.settings import Settings
 from fesgait.config.subject import Subject
 from fesgait.control.loop import ControllerSettings, TrackingProblem, TrackingResult, track
@@ -138,7 +138,8 @@ def summarise(errors: dict[str, FloatArray], knee_err: FloatArray, hip_err: Floa
             "hip_torque_error_mean_nm": float(np.nanmean(errors["hip_torque_error_mean_nm"])),
             "strides_total": len(status),
             "strides_unstable": sum(s != "ok" for s in status),
-            "saturation_fraction": {c: stat(u[:, i] >= 1.0 - 1e-9, np.mean) for i, c in enumerate(CHANNELS)},
+            "saturation_fraction": {c: stat((u[:, i] >= SATURATED_AT).astype(float), np.mean)
+                                    for i, c in enumerate(CHANNELS)},
         }
 
 

@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
 from fesgait.config.validation import format_validation_errors
 from fesgait.errors import InputError
 from fesgait.io.yaml_load import load_yaml_mapping
-from fesgait.model.params import LegParams
+from fesgait.model.params import FloatArray, LegParams
 
 
 class _Strict(BaseModel):
@@ -94,25 +94,37 @@ class Muscles(_Strict):
         return np.array([[getattr(m, f"c_{i + 1}{j}") for j in range(5)] for i, m in enumerate(rows)])
 
 
-def _passive_model(index: int, name: str) -> type[BaseModel]:
-    units = ("N m/rad", "N m s/rad", "N m", "1/rad", "N m", "1/rad")
-    fields: dict[str, Any] = {
-        f"d_{index}{j + 1}": (float, Field(description=f"eq. ({10 if index == 1 else 11}) [{u}]"))
-        for j, u in enumerate(units)
-    }
-    fields["neutral_angle_rad"] = (float, Field(ge=-np.pi, le=np.pi, description="neutral angle [rad]"))
-    return create_model(name, __base__=_Strict, **fields)
+class _PassiveJoint(_Strict):
+    neutral_angle_rad: float = Field(ge=-np.pi, le=np.pi, description="neutral angle phi_0 [rad]")
 
 
-PassiveKnee = _passive_model(1, "PassiveKnee")
-PassiveHip = _passive_model(3, "PassiveHip")
+class PassiveKnee(_PassiveJoint):
+    """Eq. (10): ``M_K^r = d_11 (phi_K - phi_K0) + d_12 phi_K' + d_13 exp(d_14 phi_K) - d_15 exp(d_16 phi_K)``."""
+
+    d_11: float = Field(description="stiffness [N m/rad]")
+    d_12: float = Field(description="damping [N m s/rad]")
+    d_13: float = Field(description="flexion-end exponential, gain [N m]")
+    d_14: float = Field(description="flexion-end exponential, rate [1/rad]")
+    d_15: float = Field(description="extension-end exponential, gain [N m]")
+    d_16: float = Field(description="extension-end exponential, rate [1/rad]")
+
+
+class PassiveHip(_PassiveJoint):
+    """Eq. (11): the same form as eq. (10) with d_31..d_36."""
+
+    d_31: float = Field(description="stiffness [N m/rad]")
+    d_32: float = Field(description="damping [N m s/rad]")
+    d_33: float = Field(description="flexion-end exponential, gain [N m]")
+    d_34: float = Field(description="flexion-end exponential, rate [1/rad]")
+    d_35: float = Field(description="extension-end exponential, gain [N m]")
+    d_36: float = Field(description="extension-end exponential, rate [1/rad]")
 
 
 class Passive(_Strict):
     """Resistive joint torques, eqs. (10) (knee, d_1j) and (11) (hip, d_3j), with the neutral angles."""
 
-    knee: PassiveKnee  # type: ignore[valid-type]
-    hip: PassiveHip  # type: ignore[valid-type]
+    knee: PassiveKnee
+    hip: PassiveHip
 
 
 class _Range(_Strict):
@@ -165,15 +177,18 @@ class Subject(_Strict):
     def to_leg_params(self) -> LegParams:
         """The numerical core's view of this subject (angles in radians)."""
         pk, ph, rom = self.passive.knee, self.passive.hip, self.range_of_motion
-        f = np.float64
+
+        def f(value: float) -> FloatArray:
+            return np.asarray(value, dtype=np.float64)
+
         return LegParams(
             shank_mass_kg=f(self.shank.mass_kg), shank_length_m=f(self.shank.length_m),
             shank_com_m=f(self.shank.com_from_knee_m), shank_inertia_kg_m2=f(self.shank.inertia_kg_m2),
             thigh_mass_kg=f(self.thigh.mass_kg), thigh_length_m=f(self.thigh.length_m),
             thigh_com_m=f(self.thigh.com_from_hip_m), thigh_inertia_kg_m2=f(self.thigh.inertia_kg_m2),
             c=self.muscles.matrix(),
-            d_knee=np.array([getattr(pk, f"d_1{j}") for j in range(1, 7)]),
-            d_hip=np.array([getattr(ph, f"d_3{j}") for j in range(1, 7)]),
+            d_knee=np.array([pk.d_11, pk.d_12, pk.d_13, pk.d_14, pk.d_15, pk.d_16]),
+            d_hip=np.array([ph.d_31, ph.d_32, ph.d_33, ph.d_34, ph.d_35, ph.d_36]),
             knee_neutral_rad=f(pk.neutral_angle_rad), hip_neutral_rad=f(ph.neutral_angle_rad),
             knee_min_rad=f(np.deg2rad(rom.knee.min_deg)), knee_max_rad=f(np.deg2rad(rom.knee.max_deg)),
             hip_min_rad=f(np.deg2rad(rom.hip.min_deg)), hip_max_rad=f(np.deg2rad(rom.hip.max_deg)),

@@ -69,8 +69,8 @@ def read_marker_table(path: str | Path, mapping: MarkerMapping | None = None) ->
         raise InputError(source, ["empty file"])
     names = lines[0].lstrip("%#").split()
     needed = [mapping.time, mapping.force_x, mapping.force_y, mapping.moment_z]
-    for marker in (mapping.shoulder, mapping.hip, mapping.knee, mapping.ankle):
-        needed += [f"{marker}.PosX", f"{marker}.PosY"]
+    for label in (mapping.shoulder, mapping.hip, mapping.knee, mapping.ankle):
+        needed += [f"{label}.PosX", f"{label}.PosY"]
     missing = [n for n in needed if n not in names]
     if missing:
         raise InputError(source, [f"missing column {n!r} (header has: {', '.join(names)})" for n in missing])

@@ -62,11 +62,11 @@ def write_result_h5(path: str | Path, result: SimulationResult, attrs: dict[str,
         _dataset(f, "activation", result.activation, "1 (0 = rest, 1 = full activation)",
                  channels=list(CHANNELS))
         angles = f.create_group("angles")
-        for k, v in result.angles.items():
-            _dataset(angles, k, v, "rad")
+        for name, values in result.angles.items():
+            _dataset(angles, name, values, "rad")
         torques = f.create_group("torques")
-        for k, v in result.torques.items():
-            _dataset(torques, k, v, "N m", sign="flexion positive; net = active + passive")
+        for name, values in result.torques.items():
+            _dataset(torques, name, values, "N m", sign="flexion positive; net = active + passive")
         clipping = f.create_group("clipping")
         _dataset(clipping, "bound_hit", result.bound_hit, "bool", columns=["knee", "hip"])
         strides = f.create_group("strides")
@@ -86,8 +86,8 @@ def write_result_h5(path: str | Path, result: SimulationResult, attrs: dict[str,
             _dataset(g, "worst_percent", s.worst_percent, "% of the gait cycle")
         if result.emg:
             emg = f.create_group("emg")
-            for k, v in result.emg.items():
-                _dataset(emg, k, v, "as in the trajectory file")
+            for name, values in result.emg.items():
+                _dataset(emg, name, values, "as in the trajectory file")
 
 
 def read_result_attrs(path: str | Path) -> dict[str, str]:

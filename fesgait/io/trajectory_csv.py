@@ -276,11 +276,11 @@ def write_trajectory_csv(path: str | Path, rec: Recording, comments: Iterable[st
     columns: list[tuple[str, np.ndarray, int]] = [("time_s", rec.time_s, 4)]
     columns += [(f"{a}_angle_deg", np.rad2deg(getattr(rec, f"{a}_rad")), 3) for a in ANGLES]
     columns += [("grf_x_n", rec.grf_x_n, 2), ("grf_y_n", rec.grf_y_n, 2)]
-    for name, digits in (("hip_acc_x_m_s2", 4), ("hip_acc_y_m_s2", 4), ("hip_x_m", 5), ("hip_y_m", 5),
+    for name, places in (("hip_acc_x_m_s2", 4), ("hip_acc_y_m_s2", 4), ("hip_x_m", 5), ("hip_y_m", 5),
                          ("cop_x_m", 4)):
         value = getattr(rec, name)
         if value is not None:
-            columns.append((name, value, digits))
+            columns.append((name, value, places))
     if rec.heel_strike is not None:
         columns.append(("heel_strike", rec.heel_strike.astype(float), 0))
     columns += [(f"emg_{k}", v, 4) for k, v in rec.emg.items()]
@@ -289,6 +289,6 @@ def write_trajectory_csv(path: str | Path, rec: Recording, comments: Iterable[st
             fh.write(f"# {line}\n")
         fh.write(",".join(c[0] for c in columns) + "\n")
         arrays = [c[1] for c in columns]
-        digits = [c[2] for c in columns]
+        precision = [c[2] for c in columns]
         for i in range(rec.n_samples):
-            fh.write(",".join(_fmt(float(a[i]), d) for a, d in zip(arrays, digits, strict=True)) + "\n")
+            fh.write(",".join(_fmt(float(a[i]), d) for a, d in zip(arrays, precision, strict=True)) + "\n")
