@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from fesgait import __version__
+from fesgait.cli.generate import generate
 from fesgait.cli.simulate import simulate
 from fesgait.cli.validate import validate
 
@@ -17,6 +18,7 @@ app = typer.Typer(
 )
 app.command()(simulate)
 app.command()(validate)
+app.command()(generate)
 
 
 def _version(value: bool) -> None:
