@@ -180,39 +180,42 @@ def track(
 
     x1, x2, x3, x4 = initial_state(problem.z1, problem.z3, h)
     states[0] = (x1, x2, x3, x4)
-    for n in range(n_ctrl):
-        ext = _inputs_at(inp, n)
-        terms = dynamics_terms(params, coef, x1, x2, x3, x4, ext)
-        prob = step_problem(terms, x1, x2, x3, x4, problem.z1[n + 2], problem.z3[n + 2], h,
-                            settings.lambda_1, settings.lambda_2, settings.tracking_scale)
-        tau_k, tau_h = solve(prob)
-        if any_no_target[n]:
-            # (A8): no desired angle ahead, only the activation cost remains, so u = 0.
-            tau_k = np.where(no_target[n], 0.0, tau_k)
-            tau_h = np.where(no_target[n], 0.0, tau_h)
-        a2 = terms.p2 + terms.w11 * tau_k + terms.w12 * tau_h
-        a4 = terms.p4 + terms.w21 * tau_k + terms.w22 * tau_h
-        activation[n] = activations_from_torques(tau_k, tau_h, terms.capacity)
-        active[n, 0], active[n, 1] = tau_k, tau_h
-        passive[n, 0], passive[n, 1] = terms.passive_knee_nm, terms.passive_hip_nm
-        capacity[n] = terms.capacity
-        accel[n, 0], accel[n, 1] = a2, a4
-        # Explicit Euler (A1), then clipping to the ranges of motion.
-        x1, x2, x3, x4 = x1 + h * x2, x2 + h * a2, x3 + h * x4, x4 + h * a4
-        x1, x2, x3, x4, k_hit, h_hit = clip_to_range_of_motion(
-            x1, x2, x3, x4, inp.trunk_rad[n + 1], inp.trunk_vel_rad_s[n + 1],
-            params.knee_min_rad, params.knee_max_rad, params.hip_min_rad, params.hip_max_rad)
-        bad = ~np.isfinite(x1 + x2 + x3 + x4)
-        if bad.any():
-            newly = bad & (failed < 0)
-            failed[newly] = n
-            # Freeze a failed element on its desired trajectory so that it cannot poison the batch arithmetic.
-            x1, x3 = np.where(bad, problem.z1[n + 1], x1), np.where(bad, problem.z3[n + 1], x3)
-            x2, x4 = np.where(bad, 0.0, x2), np.where(bad, 0.0, x4)
-        states[n + 1] = (x1, x2, x3, x4)
-        knee_hit[n + 1], hip_hit[n + 1] = k_hit, h_hit
-        if progress is not None and (n % 16 == 15 or n == n_ctrl - 1):
-            progress(n + 1, n_ctrl)
+    # Non-finite states are detected after every step and reported per element (failed_step), so numpy's
+    # warnings about them would only repeat that.
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        for n in range(n_ctrl):
+            ext = _inputs_at(inp, n)
+            terms = dynamics_terms(params, coef, x1, x2, x3, x4, ext)
+            prob = step_problem(terms, x1, x2, x3, x4, problem.z1[n + 2], problem.z3[n + 2], h,
+                                settings.lambda_1, settings.lambda_2, settings.tracking_scale)
+            tau_k, tau_h = solve(prob)
+            if any_no_target[n]:
+                # (A8): no desired angle ahead, only the activation cost remains, so u = 0.
+                tau_k = np.where(no_target[n], 0.0, tau_k)
+                tau_h = np.where(no_target[n], 0.0, tau_h)
+            a2 = terms.p2 + terms.w11 * tau_k + terms.w12 * tau_h
+            a4 = terms.p4 + terms.w21 * tau_k + terms.w22 * tau_h
+            activation[n] = activations_from_torques(tau_k, tau_h, terms.capacity)
+            active[n, 0], active[n, 1] = tau_k, tau_h
+            passive[n, 0], passive[n, 1] = terms.passive_knee_nm, terms.passive_hip_nm
+            capacity[n] = terms.capacity
+            accel[n, 0], accel[n, 1] = a2, a4
+            # Explicit Euler (A1), then clipping to the ranges of motion.
+            x1, x2, x3, x4 = x1 + h * x2, x2 + h * a2, x3 + h * x4, x4 + h * a4
+            x1, x2, x3, x4, k_hit, h_hit = clip_to_range_of_motion(
+                x1, x2, x3, x4, inp.trunk_rad[n + 1], inp.trunk_vel_rad_s[n + 1],
+                params.knee_min_rad, params.knee_max_rad, params.hip_min_rad, params.hip_max_rad)
+            bad = ~np.isfinite(x1 + x2 + x3 + x4)
+            if bad.any():
+                newly = bad & (failed < 0)
+                failed[newly] = n
+                # Freeze a failed element on its desired trajectory so that it cannot poison the batch arithmetic.
+                x1, x3 = np.where(bad, problem.z1[n + 1], x1), np.where(bad, problem.z3[n + 1], x3)
+                x2, x4 = np.where(bad, 0.0, x2), np.where(bad, 0.0, x4)
+            states[n + 1] = (x1, x2, x3, x4)
+            knee_hit[n + 1], hip_hit[n + 1] = k_hit, h_hit
+            if progress is not None and (n % 16 == 15 or n == n_ctrl - 1):
+                progress(n + 1, n_ctrl)
 
     _blank_after_failure(failed, states, activation, active, passive, capacity, accel)
     return TrackingResult(states=states, activation=activation, active_torque=active, passive_torque=passive,
