@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test lint unit bench clean
 
 $(BIN)/fesgait: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,8 +23,11 @@ lint: install
 	$(BIN)/ruff check fesgait tests benchmarks
 	$(BIN)/mypy
 
-test: lint
+unit: install
 	$(BIN)/pytest -q
+
+# The test command: lint, type-check, then the test suite.
+test: lint unit
 
 bench: install
 	$(BIN)/python benchmarks/bench_simulate.py
