@@ -18,7 +18,8 @@ from fesgait.analysis.stability import stride_status
 from fesgait.analysis.tracking_errors import SATURATED_AT, angle_errors, stride_errors
 from fesgait.config.settings import Settings
 from fesgait.config.subject import Subject
-from fesgait.control.loop import ControllerSettings, TrackingProblem, TrackingResult, track
+from fesgait.control.loop import ControllerSettings, TrackingProblem, TrackingResult
+from fesgait.control.methods import run_controller
 from fesgait.errors import InputError
 from fesgait.model.params import CHANNELS, FloatArray
 from fesgait.signals.batch import GrfPoint, build_tracking_problem
@@ -164,7 +165,7 @@ def simulate(subject: Subject, prep: PreparedTrajectory, settings: Settings,
     grf_point, why = resolve_grf_point(prep, settings.solver.grf_point)
     problem = build_tracking_problem(prep, prep.strides, params, grf_point, settings.solver.floor_y_m)
     ctrl = controller_settings(settings)
-    result = track(params, problem, ctrl, progress)
+    result = run_controller(params, problem, ctrl, progress)
     motion = batch_motion(problem, result)
     errors = stride_errors(params, motion, result, prep.step_s, ctrl.lambda_1, ctrl.lambda_2, ctrl.tracking_scale)
     rom = subject.range_of_motion.trunk

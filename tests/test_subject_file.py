@@ -117,3 +117,18 @@ def test_validate_command_exit_codes(tmp_path: Path) -> None:
     assert res.exit_code == ExitCode.BAD_INPUT
     out = res.output
     assert "thigh.mass_kg" in out and "extra: unknown key" in out and "Traceback" not in out
+
+
+def test_optional_activation_dynamics_and_recruitment_curves() -> None:
+    data = _data()
+    data["activation_dynamics"] = {"activation_time_constant_s": 0.04, "deactivation_time_constant_s": 0.08}
+    curve = {"threshold_pulse_width_us": 60, "saturation_pulse_width_us": 300, "max_current_ma": 80}
+    data["stimulation"] = {c: dict(curve) for c in ("knee_flexor", "knee_extensor", "hip_flexor", "hip_extensor")}
+    s = parse_subject(data, "subject.yaml")
+    assert s.activation_dynamics is not None and s.activation_dynamics.deactivation_time_constant_s == 0.08
+    assert s.stimulation is not None and s.stimulation.hip_flexor.saturation_pulse_width_us == 300
+    data["stimulation"]["knee_flexor"]["threshold_pulse_width_us"] = 400
+    data["activation_dynamics"]["activation_time_constant_s"] = 0
+    problems = _problems(data)
+    assert any(p.startswith("stimulation.knee_flexor:") and "threshold" in p for p in problems), problems
+    assert any(p.startswith("activation_dynamics.activation_time_constant_s") for p in problems), problems

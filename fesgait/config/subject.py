@@ -162,6 +162,42 @@ class RangeOfMotion(_Strict):
     trunk: TrunkRange
 
 
+class ActivationDynamics(_Strict):
+    """First-order activation dynamics: the activation follows the stimulation like a low-pass filtered pulse.
+
+    ``da/dt = (u - a) / tau`` with ``tau = activation_time_constant_s`` while ``u > a`` and
+    ``deactivation_time_constant_s`` otherwise (the Methods' "low-pass filtered pulse").
+    """
+
+    activation_time_constant_s: float = Field(gt=0, le=1.0, description="rise time constant [s]")
+    deactivation_time_constant_s: float = Field(gt=0, le=1.0, description="decay time constant [s]")
+
+
+class RecruitmentCurve(_Strict):
+    """How one stimulation channel maps activation to pulse width: linear from threshold to saturation."""
+
+    threshold_pulse_width_us: float = Field(ge=0, le=1000, description="pulse width at which the muscle starts to "
+                                                                     "contract (activation 0) [us]")
+    saturation_pulse_width_us: float = Field(gt=0, le=1000, description="pulse width of full activation [us]")
+    max_current_ma: float = Field(gt=0, le=200, description="stimulation current amplitude [mA]")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> RecruitmentCurve:
+        if not self.threshold_pulse_width_us < self.saturation_pulse_width_us:
+            raise ValueError(f"threshold_pulse_width_us = {self.threshold_pulse_width_us} is not below "
+                             f"saturation_pulse_width_us = {self.saturation_pulse_width_us}")
+        return self
+
+
+class Stimulation(_Strict):
+    """Recruitment curves of the four stimulation channels (optional; used to turn activations into pulse widths)."""
+
+    knee_flexor: RecruitmentCurve
+    knee_extensor: RecruitmentCurve
+    hip_flexor: RecruitmentCurve
+    hip_extensor: RecruitmentCurve
+
+
 class Subject(_Strict):
     """A validated subject file."""
 
@@ -173,6 +209,8 @@ class Subject(_Strict):
     muscles: Muscles
     passive: Passive
     range_of_motion: RangeOfMotion
+    activation_dynamics: ActivationDynamics | None = None
+    stimulation: Stimulation | None = None
 
     def to_leg_params(self) -> LegParams:
         """The numerical core's view of this subject (angles in radians)."""
