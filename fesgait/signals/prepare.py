@@ -32,6 +32,8 @@ from fesgait.signals.resample import needs_resampling, resample_events, resample
 
 KINEMATIC = ("trunk_rad", "hip_rad", "knee_rad", "hip_acc_x_m_s2", "hip_acc_y_m_s2", "hip_x_m", "hip_y_m")
 FORCE = ("grf_x_n", "grf_y_n", "cop_x_m")
+#: Signals the model needs at every sample of a stride.
+MODEL_INPUTS = ("trunk_rad", "hip_rad", "knee_rad", "grf_x_n", "grf_y_n", "hip_acc_x_m_s2", "hip_acc_y_m_s2")
 
 
 @dataclass(frozen=True)
@@ -175,7 +177,7 @@ def prepare_trajectory(rec: Recording, settings: Settings) -> PreparedTrajectory
     # Forward difference, as in the Euler step (A1); the last sample repeats the one before.
     trunk_vel = np.diff(signals["trunk_rad"]) / step
     signals["trunk_vel_rad_s"] = np.append(trunk_vel, trunk_vel[-1])
-    for name in ("trunk_rad", "hip_rad", "knee_rad", "grf_x_n", "grf_y_n", "hip_acc_x_m_s2", "hip_acc_y_m_s2"):
+    for name in MODEL_INPUTS:
         invalid |= ~np.isfinite(signals[name])
 
     min_phase = max(1, round(stride_set.min_phase_s / step))
@@ -209,7 +211,9 @@ def prepare_trajectory(rec: Recording, settings: Settings) -> PreparedTrajectory
                                     f"{stride_set.max_stride_s:g} s"))
         elif invalid[a:b + 1].any():
             bad = a + int(np.argmax(invalid[a:b + 1]))
-            dropped.append((stride, f"touches missing data that could not be filled at {time[bad]:.2f} s"))
+            missing = [n for n in MODEL_INPUTS if not np.isfinite(signals[n][a:b + 1]).all()] or ["cop_x_m"]
+            dropped.append((stride, f"touches missing data that could not be filled ({', '.join(missing)} from "
+                                    f"{time[bad]:.2f} s); a missing force is unknown, not zero"))
         else:
             strides.append(stride)
     for stride, reason in dropped:
