@@ -19,12 +19,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fesgait.control.clipping import clip_to_range_of_motion
+from fesgait.control.discrete_model import ActivationTimeConstants
 from fesgait.control.onestep import activations_from_torques, solve_clip, solve_exact, step_problem
 from fesgait.model.dynamics import ExternalInputs, dynamics_terms
 from fesgait.model.params import BoolArray, FloatArray, LegParams
 from fesgait.model.segments import segment_coefficients
 
-Method = Literal["exact", "clip"]
+Method = Literal["exact", "clip", "dp"]
 
 
 @dataclass(frozen=True)
@@ -72,12 +73,19 @@ class ControllerSettings:
     tracking_scale
         Radians to tracking unit: 180/pi when the tracking term is in degrees (the default, see the conventions),
         1 for radians.
+    stim_period_steps, activation_dynamics, dp_max_iterations, dp_tolerance
+        Options of method ``dp`` (:mod:`fesgait.control.dp`): samples per stimulator frame, first-order activation
+        dynamics (None: the inputs are the activations), iteration cap and relative cost tolerance.
     """
 
     method: Method = "exact"
     lambda_1: FloatArray | float = 1.0
     lambda_2: FloatArray | float = 1.0
     tracking_scale: float = 180.0 / np.pi
+    stim_period_steps: int = 1
+    activation_dynamics: ActivationTimeConstants | None = None
+    dp_max_iterations: int = 30
+    dp_tolerance: float = 1e-4
 
 
 @dataclass(frozen=True)
@@ -104,6 +112,9 @@ class TrackingResult:
     failed_step
         ``(n_batch,)`` first step at which the state became non-finite, -1 if never; the element is frozen
         (NaN) from there on.
+    excitation
+        ``(n_samples - 2, 4, n_batch)`` the stimulation inputs when the controller modelled activation dynamics
+        (then ``activation`` is the muscles' response to them), else None.
     """
 
     states: FloatArray
@@ -115,6 +126,7 @@ class TrackingResult:
     knee_bound_hit: BoolArray
     hip_bound_hit: BoolArray
     failed_step: NDArray[np.int64]
+    excitation: FloatArray | None = None
 
 
 def initial_state(z1: FloatArray, z3: FloatArray, step_s: float) -> tuple[FloatArray, ...]:
@@ -155,6 +167,8 @@ def track(
     -------
     TrackingResult
     """
+    if settings.method == "dp":
+        raise ValueError("track runs the one-step methods; use fesgait.control.methods.run_controller for dp")
     if settings.method == "clip" and np.any(np.asarray(settings.lambda_1) <= 0) | np.any(
             np.asarray(settings.lambda_2) <= 0):
         raise ValueError("method 'clip' needs lambda_1 > 0 and lambda_2 > 0: the stationarity system (A9) is "

@@ -109,31 +109,43 @@ def step_cost(prob: StepProblem, u: FloatArray) -> FloatArray:
 def solve_exact(prob: StepProblem) -> tuple[FloatArray, FloatArray]:
     """Exact minimiser of (A7) over [0, 1]^4, returned as net joint torques ``(tau_K, tau_H)`` [N m].
 
-    Use :func:`activations_from_torques` for the four activations.  Requires lambda >= 0.
-
-    The reduced cost ``f(tau) = s^2 |e + Gt tau|^2 + pen_K(tau_K) + pen_H(tau_H)``, with
-    ``pen_K = lambda_1 tau_K^2 / F_1^2`` for ``tau_K >= 0`` and ``lambda_1 tau_K^2 / F_2^2`` below, is convex and
-    continuously differentiable on the box ``[-F_2, F_1] x [-F_4, F_3]``.  Hence:
-
-    1. if the stationary point of one sign quadrant's quadratic lies in that quadrant (and the box), it is the
-       global minimiser;
-    2. otherwise the minimiser lies on the outer boundary of the box; on each of its four edges the cost is a
-       one-dimensional convex piecewise quadratic whose minimiser follows from the sign of its slope at 0.
+    Use :func:`activations_from_torques` for the four activations.  Requires lambda >= 0.  The tracking part
+    ``s^2 |e + Gt tau|^2`` is a quadratic in the net torques; :func:`minimise_net_torque` does the rest.
     """
-    f1, f2, f3, f4 = (np.asarray(f, float) for f in prob.capacity)
     s2 = prob.tracking_scale**2
-    # Tracking part: s^2 |e + Gt tau|^2 = tau' H tau + 2 q' tau + const
     h11 = s2 * (prob.g11 * prob.g11 + prob.g21 * prob.g21)
     h12 = s2 * (prob.g11 * prob.g12 + prob.g21 * prob.g22)
     h22 = s2 * (prob.g12 * prob.g12 + prob.g22 * prob.g22)
     q1 = s2 * (prob.g11 * prob.e1 + prob.g21 * prob.e3)
     q2 = s2 * (prob.g12 * prob.e1 + prob.g22 * prob.e3)
+    return minimise_net_torque(h11, h12, h22, q1, q2, prob.capacity, prob.lambda_1, prob.lambda_2)
+
+
+def minimise_net_torque(h11: FloatArray, h12: FloatArray, h22: FloatArray, q1: FloatArray, q2: FloatArray,
+                        capacity: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+                        lambda_1: FloatArray | float, lambda_2: FloatArray | float) -> tuple[FloatArray, FloatArray]:
+    """Minimise ``tau' H tau + 2 q' tau + lambda_1 (u_1^2 + u_2^2) + lambda_2 (u_3^2 + u_4^2)`` over [0, 1]^4.
+
+    ``tau_K = F_1 u_1 - F_2 u_2``, ``tau_H = F_3 u_3 - F_4 u_4``.  For a given net torque the cheapest
+    activations do not co-contract, so the cost is, in the net torques,
+    ``f(tau) = tau' H tau + 2 q' tau + pen_K(tau_K) + pen_H(tau_H)`` with ``pen_K = lambda_1 tau_K^2 / F_1^2`` for
+    ``tau_K >= 0`` and ``lambda_1 tau_K^2 / F_2^2`` below: convex and continuously differentiable on the box
+    ``[-F_2, F_1] x [-F_4, F_3]`` (H positive definite).  Hence:
+
+    1. if the stationary point of one sign quadrant's quadratic lies in that quadrant (and the box), it is the
+       global minimiser;
+    2. otherwise the minimiser lies on the outer boundary of the box; on each of its four edges the cost is a
+       one-dimensional convex piecewise quadratic whose minimiser follows from the sign of its slope at 0.
+
+    Returns the net torques ``(tau_K, tau_H)`` [N m].
+    """
+    f1, f2, f3, f4 = (np.asarray(f, float) for f in capacity)
     # Penalty curvatures per side; a muscle without capacity gets none (its side of the box is [0, 0]).
     with np.errstate(divide="ignore"):
-        pk = np.where(f1 > MIN_CAPACITY_NM, prob.lambda_1 / np.maximum(f1, MIN_CAPACITY_NM) ** 2, 0.0)
-        nk = np.where(f2 > MIN_CAPACITY_NM, prob.lambda_1 / np.maximum(f2, MIN_CAPACITY_NM) ** 2, 0.0)
-        ph = np.where(f3 > MIN_CAPACITY_NM, prob.lambda_2 / np.maximum(f3, MIN_CAPACITY_NM) ** 2, 0.0)
-        nh = np.where(f4 > MIN_CAPACITY_NM, prob.lambda_2 / np.maximum(f4, MIN_CAPACITY_NM) ** 2, 0.0)
+        pk = np.where(f1 > MIN_CAPACITY_NM, lambda_1 / np.maximum(f1, MIN_CAPACITY_NM) ** 2, 0.0)
+        nk = np.where(f2 > MIN_CAPACITY_NM, lambda_1 / np.maximum(f2, MIN_CAPACITY_NM) ** 2, 0.0)
+        ph = np.where(f3 > MIN_CAPACITY_NM, lambda_2 / np.maximum(f3, MIN_CAPACITY_NM) ** 2, 0.0)
+        nh = np.where(f4 > MIN_CAPACITY_NM, lambda_2 / np.maximum(f4, MIN_CAPACITY_NM) ** 2, 0.0)
 
     # 1. Stationary points of the four quadrants (+,+), (+,-), (-,+), (-,-), stacked on a leading axis.
     a11 = h11 + np.stack([pk, pk, nk, nk])

@@ -1,0 +1,79 @@
+"""Starting trajectories for dp: the desired motion itself, and the one-step controller's run."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fesgait.control.discrete_model import ActivationTimeConstants
+from fesgait.control.dp.problem import DPProblem, inputs_at
+from fesgait.control.loop import ControllerSettings, TrackingProblem, track
+from fesgait.control.onestep import activations_from_torques
+from fesgait.model.dynamics import joint_angles
+from fesgait.model.inverse import joint_torques
+from fesgait.model.muscles import muscle_capacities
+from fesgait.model.params import FloatArray, LegParams
+from fesgait.model.passive import resistive_torque
+
+
+def desired_states(problem: TrackingProblem) -> FloatArray:
+    """Desired leg states ``(T+1, 4, B)`` with the forward-difference rates of the Euler step (A1).
+
+    Beyond the end of the recording (no desired angle) the last desired state is held.
+    """
+    h = problem.step_s
+    z1 = _fill_forward(problem.z1)
+    z3 = _fill_forward(problem.z3)
+    return np.stack([z1[:-1], (z1[1:] - z1[:-1]) / h, z3[:-1], (z3[1:] - z3[:-1]) / h], axis=1)
+
+
+def _fill_forward(z: FloatArray) -> FloatArray:
+    out = z.copy()
+    for n in range(1, out.shape[0]):
+        bad = ~np.isfinite(out[n])
+        out[n, bad] = out[n - 1, bad]
+    return out
+
+
+def inverse_dynamics_inputs(dp: DPProblem, x_des: FloatArray) -> FloatArray:
+    """Activations ``(T, 4, B)`` that produce the desired accelerations at the desired states, clipped to [0, 1].
+
+    Inverse dynamics of the same model (the net active torque needed is ``M + M^r``, eq. 3) split without
+    co-contraction by the muscles' capacities at the desired state.
+    """
+    h, prob = dp.problem.step_s, dp.problem
+    out = np.zeros((dp.n_ctrl, 4, dp.n_batch))
+    for n in range(dp.n_ctrl):
+        x = x_des[n]
+        a2 = (x_des[n + 1, 1] - x[1]) / h
+        a4 = (x_des[n + 1, 3] - x[3]) / h
+        ext = inputs_at(prob.inputs, n)
+        m_k, m_h = joint_torques(dp.params, dp.coef, x[0], x[1], x[2], x[3], a2, a4, ext)
+        knee, hip = joint_angles(x[0], x[2], ext.trunk_rad)
+        knee_vel, hip_vel = x[3] - x[1], x[3] - ext.trunk_vel_rad_s
+        p = dp.params
+        need_k = m_k + resistive_torque(p.d_knee, p.knee_neutral_rad, knee, knee_vel)
+        need_h = m_h + resistive_torque(p.d_hip, p.hip_neutral_rad, hip, hip_vel)
+        cap = muscle_capacities(p.c, knee, knee_vel, hip, hip_vel)
+        out[n] = activations_from_torques(need_k, need_h, cap)
+    return out
+
+
+def one_step_inputs(params: LegParams, problem: TrackingProblem, settings: ControllerSettings) -> FloatArray:
+    """Activations ``(T, 4, B)`` of the one-step ``exact`` controller on the same problem (NaN set to 0)."""
+    warm = track(params, problem, ControllerSettings(method="exact", lambda_1=settings.lambda_1,
+                                                     lambda_2=settings.lambda_2,
+                                                     tracking_scale=settings.tracking_scale))
+    return np.nan_to_num(warm.activation, nan=0.0)
+
+
+def excitation_for(activation: FloatArray, step_s: float, dynamics: ActivationTimeConstants) -> FloatArray:
+    """Inputs ``(T, 4, B)`` that make first-order activation dynamics follow ``activation`` ``(T, 4, B)``.
+
+    The inverse of :func:`fesgait.control.discrete_model.activation_update`,
+    ``u_n = a_n + tau (a_{n+1} - a_n) / h``, clipped to [0, 1]; the last sample holds.
+    """
+    a = activation
+    rise = np.diff(a, axis=0)
+    tau = np.where(rise > 0, np.asarray(dynamics.activation_s), np.asarray(dynamics.deactivation_s))
+    u = np.concatenate([a[:-1] + tau * rise / step_s, a[-1:]], axis=0)
+    return np.clip(u, 0.0, 1.0)  # exact where no clipping is needed, e.g. for tau = h (a one-sample delay)
