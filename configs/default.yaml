@@ -1,8 +1,8 @@
-# Every setting of `fesgait simulate` with its default.  Precedence: command-line flag, then a config file
-# given with --config, then these defaults.  A config file may hold any subset; unknown keys are errors.
+# Every setting of `fesgait simulate` and `fesgait sensitivity` with its default.  Precedence: command-line flag,
+# then a config file given with --config, then these defaults.  A config file may hold any subset; unknown keys are errors.
 
 solver:
-  # exact: minimiser of the per-step cost (A7) over [0,1]^4; clip: the paper's solve-then-clip (A9-A10)
+  # exact: minimiser of the per-step cost (A7) over [0,1]^4; clip: the paper's solve-then-clip (A9-A10); dp: the cost (A5) minimised over the whole stride
   method: exact
   # solver step h [s]; the paper used 10 ms
   step_s: 0.01
@@ -16,6 +16,14 @@ solver:
   grf_point: auto
   # height of the floor in the trajectory's frame [m]
   floor_y_m: 0.0
+  # stimulator frame [ms]: activations held constant over each frame and optimised as such (method dp only); a multiple of step_s; null: every sample
+  stim_period_ms: null
+  # model the subject file's activation dynamics when it has them (method dp only)
+  activation_dynamics: true
+  # dp: iterations at most [-]
+  dp_max_iterations: 30
+  # dp: a stride stops when an iteration lowers its cost by less than this fraction [-]
+  dp_tolerance: 0.0001
 
 signals:
   # zero-lag low-pass cut-off of the kinematics (angles, hip motion) [Hz]; the paper filtered at 5 Hz
@@ -44,3 +52,23 @@ stability:
   max_error_rad: 0.5
   # a joint held at a range-of-motion bound for longer than this, while the desired angle is inside the range, marks the stride unstable [s]
   max_pinned_s: 0.1
+
+sensitivity:
+  # peak memory of one chunk of the variation x stride batch [GB = 1e9 bytes]
+  max_memory_gb: 2.0
+  # a channel counts as active where its stride-averaged activation is at or above this fraction of its own peak (onset and offset) [-]
+  activity_threshold: 0.2
+  # find-limit: largest mean knee error that still counts as tracking [rad] (the paper's able-bodied mean error); null: stability alone decides
+  limit_max_knee_error_rad: 0.0124
+  # find-limit: largest mean hip error that still counts as tracking [rad] (the paper's able-bodied mean error); null: stability alone decides
+  limit_max_hip_error_rad: 0.083
+  # find-limit: bisection stops when the limit is known to within this [% change]
+  limit_tolerance_pct: 1.0
+  # find-limit: largest decrease of a parameter searched [%]
+  limit_max_decrease_pct: 95.0
+  # find-limit: largest increase of a parameter searched [%]
+  limit_max_increase_pct: 200.0
+  # find-limit: largest time shift searched either way [% of the mean stride]
+  limit_max_shift_pct: 50.0
+  # sweeps run when no --vary is given, each a grid; the baseline is always run
+  sweeps: []

@@ -18,6 +18,7 @@ from fesgait.analysis.stability import stride_status
 from fesgait.analysis.tracking_errors import SATURATED_AT, angle_errors, stride_errors
 from fesgait.config.settings import Settings
 from fesgait.config.subject import Subject
+from fesgait.control.discrete_model import ActivationTimeConstants
 from fesgait.control.loop import ControllerSettings, TrackingProblem, TrackingResult
 from fesgait.control.methods import run_controller
 from fesgait.errors import InputError
@@ -51,6 +52,9 @@ class SimulationResult:
     activation
         ``(n_samples, 4)`` activations [0-1] in :data:`fesgait.model.params.CHANNELS` order; NaN outside the
         simulated strides.
+    excitation
+        ``(n_samples, 4)`` the stimulation that drives them when activation dynamics were modelled, else None
+        (then the activations are the stimulation levels).
     angles
         ``knee_desired``, ``knee_simulated``, ``hip_desired``, ``hip_simulated`` [rad], ``(n_samples,)``; the
         simulated ones NaN outside strides.
@@ -93,6 +97,7 @@ class SimulationResult:
     subject: Subject
     notes: list[str] = field(default_factory=list)
     emg: dict[str, FloatArray] = field(default_factory=dict)
+    excitation: FloatArray | None = None
 
 
 def resolve_grf_point(prep: PreparedTrajectory, requested: str) -> tuple[GrfPoint, str]:
@@ -111,11 +116,28 @@ def resolve_grf_point(prep: PreparedTrajectory, requested: str) -> tuple[GrfPoin
                          f"{', '.join(missing)}")
 
 
-def controller_settings(settings: Settings) -> ControllerSettings:
-    """The numerical core's view of the solver settings."""
+def controller_settings(settings: Settings, subject: Subject | None = None) -> ControllerSettings:
+    """The numerical core's view of the solver settings (and of the subject's activation dynamics, if any).
+
+    Raises
+    ------
+    InputError
+        If the subject has activation dynamics that the chosen method cannot model and the settings do not say to
+        leave them out: they are never dropped silently.
+    """
     s = settings.solver
     scale = 180.0 / np.pi if s.tracking_unit == "deg" else 1.0
-    return ControllerSettings(method=s.method, lambda_1=s.lambda_1, lambda_2=s.lambda_2, tracking_scale=scale)
+    dynamics = None
+    if subject is not None and subject.activation_dynamics is not None and s.activation_dynamics:
+        if s.method != "dp":
+            raise InputError("settings", [
+                f"subject {subject.name!r} has activation_dynamics, which only method dp models; use --method dp, "
+                "or set solver.activation_dynamics: false to simulate without them"])
+        ad = subject.activation_dynamics
+        dynamics = ActivationTimeConstants(ad.activation_time_constant_s, ad.deactivation_time_constant_s)
+    return ControllerSettings(method=s.method, lambda_1=s.lambda_1, lambda_2=s.lambda_2, tracking_scale=scale,
+                              stim_period_steps=s.stim_period_steps, activation_dynamics=dynamics,
+                              dp_max_iterations=s.dp_max_iterations, dp_tolerance=s.dp_tolerance)
 
 
 def summarise(errors: dict[str, FloatArray], knee_err: FloatArray, hip_err: FloatArray, mask: np.ndarray,
@@ -164,7 +186,7 @@ def simulate(subject: Subject, prep: PreparedTrajectory, settings: Settings,
     params = subject.to_leg_params()
     grf_point, why = resolve_grf_point(prep, settings.solver.grf_point)
     problem = build_tracking_problem(prep, prep.strides, params, grf_point, settings.solver.floor_y_m)
-    ctrl = controller_settings(settings)
+    ctrl = controller_settings(settings, subject)
     result = run_controller(params, problem, ctrl, progress)
     motion = batch_motion(problem, result)
     errors = stride_errors(params, motion, result, prep.step_s, ctrl.lambda_1, ctrl.lambda_2, ctrl.tracking_scale)
@@ -189,6 +211,7 @@ def simulate(subject: Subject, prep: PreparedTrajectory, settings: Settings,
         strides_toe_off=np.array([s.toe_off for s in prep.strides]),
         status=status, errors=errors, feasibility=feasibility, summary=summary, grf_point=grf_point,
         method=settings.solver.method, settings=settings, subject=subject, notes=[*prep.notes, why], emg=prep.emg,
+        excitation=out["excitation"],
     )
 
 
@@ -219,6 +242,11 @@ def _to_recording_grid(prep: PreparedTrajectory, problem: TrackingProblem, resul
         out["hip_passive"][sl] = -result.passive_torque[:m, 1, b]
         out["bound_hit"][sl, 0] = result.knee_bound_hit[:m, b]
         out["bound_hit"][sl, 1] = result.hip_bound_hit[:m, b]
+    out["excitation"] = None
+    if result.excitation is not None:
+        out["excitation"] = np.full((n, 4), np.nan)
+        for b, stride in enumerate(prep.strides):
+            out["excitation"][stride.start:stride.stop] = result.excitation[:stride.n_samples, :, b]
     out["knee_net"] = out["knee_active"] + out["knee_passive"]
     out["hip_net"] = out["hip_active"] + out["hip_passive"]
     return out

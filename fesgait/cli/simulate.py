@@ -18,6 +18,7 @@ from fesgait.jobs import default_output_path, load_inputs, run_simulation, write
 class MethodChoice(StrEnum):
     exact = "exact"
     clip = "clip"
+    dp = "dp"
 
 
 class GrfPointChoice(StrEnum):
@@ -41,7 +42,9 @@ def simulate(
     trajectory: Path = typer.Argument(..., help="Trajectory CSV file."),
     output: Path | None = typer.Option(None, "-o", "--output",
                                        help="HDF5 result (default: <trajectory>.<subject>.h5 here)."),
-    method: MethodChoice | None = typer.Option(None, help="exact (default) or clip (the paper's rule)."),
+    method: MethodChoice | None = typer.Option(
+        None, help="exact (default): the per-step cost minimised exactly; clip: the paper's rule; dp: the whole "
+                   "stride optimised."),
     config: Path | None = typer.Option(None, "--config", help="Settings YAML; flags override it."),
     summary_json: Path | None = typer.Option(None, "--summary-json", help="Also write the summary as JSON."),
     grf_point: GrfPointChoice | None = typer.Option(None, "--grf-point",
@@ -52,6 +55,8 @@ def simulate(
     lambda_2: float | None = typer.Option(None, "--lambda-2", help="Weight of the hip activations."),
     step_s: float | None = typer.Option(None, "--step-s", help="Solver step [s] (default 0.01)."),
     cutoff_freq_hz: float | None = typer.Option(None, "--cutoff-hz", help="Low-pass cut-off [Hz]."),
+    stim_period_ms: float | None = typer.Option(
+        None, "--stim-period-ms", help="Stimulator frame [ms], e.g. 40: activations held over each frame (dp)."),
     force: bool = typer.Option(False, "--force", help="Overwrite existing output files."),
     no_progress: bool = typer.Option(False, "--no-progress", help="Do not show a progress bar."),
     all_strides: bool = typer.Option(False, "--all-strides", help="List every stride in the table."),
@@ -62,7 +67,7 @@ def simulate(
         "solver.grf_point": grf_point.value if grf_point else None,
         "solver.tracking_unit": tracking_unit.value if tracking_unit else None,
         "solver.lambda_1": lambda_1, "solver.lambda_2": lambda_2, "solver.step_s": step_s,
-        "signals.cutoff_freq_hz": cutoff_freq_hz,
+        "signals.cutoff_freq_hz": cutoff_freq_hz, "solver.stim_period_ms": stim_period_ms,
     })
     out = output or default_output_path(subject, trajectory)
     check_can_write(out, force)

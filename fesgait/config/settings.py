@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from fesgait.config.validation import format_validation_errors
 from fesgait.errors import InputError
@@ -23,9 +23,9 @@ class _Strict(BaseModel):
 class SolverSettings(_Strict):
     """The controller: method, cost, step and where the ground reaction acts."""
 
-    method: Literal["exact", "clip"] = Field(
+    method: Literal["exact", "clip", "dp"] = Field(
         "exact", description="exact: minimiser of the per-step cost (A7) over [0,1]^4; clip: the paper's "
-                             "solve-then-clip (A9-A10)")
+                             "solve-then-clip (A9-A10); dp: the cost (A5) minimised over the whole stride")
     step_s: float = Field(0.01, gt=0, le=0.05, description="solver step h [s]; the paper used 10 ms")
     tracking_unit: Literal["deg", "rad"] = Field(
         "deg", description="unit of the angle errors in the cost; lambda = 1 with degrees is the paper's setting")
@@ -35,12 +35,36 @@ class SolverSettings(_Strict):
         "auto", description="where the ground reaction acts: the centre of pressure, the shank's end (the "
                             "paper's point G), or auto (the centre of pressure when the trajectory has one)")
     floor_y_m: float = Field(0.0, description="height of the floor in the trajectory's frame [m]")
+    stim_period_ms: float | None = Field(
+        None, gt=0, description="stimulator frame [ms]: activations held constant over each frame and optimised as "
+                                "such (method dp only); a multiple of step_s; null: every sample")
+    activation_dynamics: bool = Field(
+        True, description="model the subject file's activation dynamics when it has them (method dp only)")
+    dp_max_iterations: int = Field(30, ge=1, le=1000, description="dp: iterations at most [-]")
+    dp_tolerance: float = Field(
+        1e-4, gt=0, lt=1, description="dp: a stride stops when an iteration lowers its cost by less than this "
+                                      "fraction [-]")
 
     @model_validator(mode="after")
     def _clip_needs_lambda(self) -> SolverSettings:
         if self.method == "clip" and (self.lambda_1 == 0 or self.lambda_2 == 0):
             raise ValueError("method clip needs lambda_1 > 0 and lambda_2 > 0 (eq. A9 is singular at 0)")
+        if self.stim_period_ms is not None:
+            if self.method != "dp":
+                raise ValueError(f"stim_period_ms needs method dp (the one-step method {self.method} chooses a new "
+                                 "activation at every sample)")
+            frames = self.stim_period_ms / (1000.0 * self.step_s)
+            if abs(frames - round(frames)) > 1e-9 or round(frames) < 1:
+                raise ValueError(f"stim_period_ms = {self.stim_period_ms:g} is not a whole number of solver steps "
+                                 f"of {self.step_s * 1000:g} ms")
         return self
+
+    @property
+    def stim_period_steps(self) -> int:
+        """Solver steps per stimulator frame (1 without frames)."""
+        if self.stim_period_ms is None:
+            return 1
+        return round(self.stim_period_ms / (1000.0 * self.step_s))
 
 
 class SignalSettings(_Strict):
@@ -89,6 +113,51 @@ class StabilitySettings(_Strict):
                                "angle is inside the range, marks the stride unstable [s]")
 
 
+class Sweep(_Strict):
+    """One sweep of ``fesgait sensitivity``: a grid over its selectors (see ``docs/sensitivity.md``)."""
+
+    vary: dict[str, str] = Field(
+        min_length=1, description="selector: change(s), e.g. {c_i4: '-50%'} or {body: '-20%,+20%'}; several "
+                                  "selectors make a grid")
+
+    @field_validator("vary", mode="before")
+    @classmethod
+    def _changes_are_text(cls, value: Any) -> Any:
+        if isinstance(value, dict):
+            for key, change in value.items():
+                if isinstance(change, int | float):
+                    raise ValueError(f"{key}: {change!r} is not a percentage; changes are percentages, written "
+                                     f"with the % sign and quoted, e.g. '{change:+g}%'")
+        return value
+
+
+class SensitivitySettings(_Strict):
+    """``fesgait sensitivity``: memory budget, pattern-timing threshold, the find-limit criterion, the sweeps."""
+
+    max_memory_gb: float = Field(
+        2.0, gt=0, description="peak memory of one chunk of the variation x stride batch [GB = 1e9 bytes]")
+    activity_threshold: float = Field(
+        0.2, gt=0, lt=1, description="a channel counts as active where its stride-averaged activation is at or "
+                                     "above this fraction of its own peak (onset and offset) [-]")
+    limit_max_knee_error_rad: float | None = Field(
+        0.0124, gt=0, description="find-limit: largest mean knee error that still counts as tracking [rad] (the "
+                                  "paper's able-bodied mean error); null: stability alone decides")
+    limit_max_hip_error_rad: float | None = Field(
+        0.083, gt=0, description="find-limit: largest mean hip error that still counts as tracking [rad] (the "
+                                 "paper's able-bodied mean error); null: stability alone decides")
+    limit_tolerance_pct: float = Field(
+        1.0, gt=0, description="find-limit: bisection stops when the limit is known to within this [% change]")
+    limit_max_decrease_pct: float = Field(
+        95.0, gt=0, lt=100, description="find-limit: largest decrease of a parameter searched [%]")
+    limit_max_increase_pct: float = Field(
+        200.0, gt=0, description="find-limit: largest increase of a parameter searched [%]")
+    limit_max_shift_pct: float = Field(
+        50.0, gt=0, lt=100, description="find-limit: largest time shift searched either way [% of the mean "
+                                        "stride]")
+    sweeps: tuple[Sweep, ...] = Field(
+        (), description="sweeps run when no --vary is given, each a grid; the baseline is always run")
+
+
 class Settings(_Strict):
     """All settings of ``fesgait simulate``."""
 
@@ -96,6 +165,7 @@ class Settings(_Strict):
     signals: SignalSettings = SignalSettings()
     strides: StrideSettings = StrideSettings()
     stability: StabilitySettings = StabilitySettings()
+    sensitivity: SensitivitySettings = SensitivitySettings()
 
 
 def _set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:

@@ -61,6 +61,9 @@ def write_result_h5(path: str | Path, result: SimulationResult, attrs: dict[str,
         _dataset(f, "time", result.time_s, "s")
         _dataset(f, "activation", result.activation, "1 (0 = rest, 1 = full activation)",
                  channels=list(CHANNELS))
+        if result.excitation is not None:
+            _dataset(f, "excitation", result.excitation, "1 (stimulation level driving the activation dynamics)",
+                     channels=list(CHANNELS))
         angles = f.create_group("angles")
         for name, values in result.angles.items():
             _dataset(angles, name, values, "rad")
