@@ -6,6 +6,8 @@ import typer
 
 from fesgait import __version__
 from fesgait.cli.generate import generate
+from fesgait.cli.patterns import patterns
+from fesgait.cli.report import report
 from fesgait.cli.simulate import simulate
 from fesgait.cli.validate import validate
 
@@ -19,6 +21,8 @@ app = typer.Typer(
 app.command()(simulate)
 app.command()(validate)
 app.command()(generate)
+app.command()(report)
+app.command()(patterns)
 
 
 def _version(value: bool) -> None:

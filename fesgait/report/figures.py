@@ -1,0 +1,138 @@
+"""Figures over consecutive strides (angles, torques, activations) and of the per-stride errors (matplotlib, Agg).
+
+Every function returns a :class:`matplotlib.figure.Figure` built without pyplot (no global state, no display);
+:func:`png_bytes` renders it on an Agg canvas and writes the provenance into the PNG's text chunks.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from fesgait.model.params import CHANNELS, FloatArray
+
+#: One colour per channel, in :data:`CHANNELS` order (colour-blind safe).
+CHANNEL_COLOURS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7")
+LABELS = {"knee_flexor": "knee flexor", "knee_extensor": "knee extensor", "hip_flexor": "hip flexor",
+          "hip_extensor": "hip extensor"}
+DPI = 110
+
+
+def png_bytes(fig: Figure, provenance: dict[str, Any]) -> bytes:
+    """Render ``fig`` as PNG, with ``Software``, ``Source`` (result file and SHA-256) and ``Comment`` (JSON)."""
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    meta = {"Software": f"fesgait {provenance['fesgait_version']}",
+            "Source": f"{provenance['result_file']} sha256 {provenance['result_sha256']}",
+            "Comment": json.dumps(provenance, separators=(",", ":"))}
+    fig.savefig(buf, format="png", dpi=DPI, metadata=meta)
+    return buf.getvalue()
+
+
+def _window(time_s: FloatArray, start: np.ndarray, stop: np.ndarray, strides: np.ndarray) -> slice:
+    return slice(int(start[strides[0]]), int(stop[strides[-1]]))
+
+
+def _mark_strides(ax: Axes, time_s: FloatArray, start: np.ndarray, stop: np.ndarray, toe_off: np.ndarray,
+                  strides: np.ndarray, status: list[str]) -> None:
+    """Heel strikes dotted, toe-offs dashed, unstable strides shaded red."""
+    for k in strides:
+        ax.axvline(time_s[start[k]], color="0.6", lw=0.6, ls=":")
+        if toe_off[k] >= 0:
+            ax.axvline(time_s[toe_off[k]], color="0.8", lw=0.6, ls="--")
+        if status[k] != "ok":
+            ax.axvspan(time_s[start[k]], time_s[min(stop[k], time_s.size - 1)], color="#f4c7c3", alpha=0.5, lw=0,
+                       zorder=0)
+
+
+def angles_figure(time_s: FloatArray, angles: dict[str, FloatArray], start: np.ndarray, stop: np.ndarray,
+                  toe_off: np.ndarray, strides: np.ndarray, status: list[str]) -> Figure:
+    """Desired and simulated knee and hip angles [deg, flexion positive] over the strides ``strides``."""
+    fig = Figure(figsize=(9, 5), layout="constrained")
+    w = _window(time_s, start, stop, strides)
+    axes = fig.subplots(2, 1, sharex=True)
+    for ax, joint in zip(axes, ("knee", "hip"), strict=True):
+        ax.plot(time_s[w], np.rad2deg(angles[f"{joint}_desired"][w]), color="0.2", lw=1.6, label="desired")
+        ax.plot(time_s[w], np.rad2deg(angles[f"{joint}_simulated"][w]), color="#D55E00", lw=1.0, ls="--",
+                label="simulated")
+        _mark_strides(ax, time_s, start, stop, toe_off, strides, status)
+        ax.set_ylabel(f"{joint} angle [deg]\nflexion +")
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right upper", fontsize=8)
+    axes[0].set_title(f"Desired and simulated joint angles, strides {strides[0] + 1}-{strides[-1] + 1} "
+                      "(dotted: heel strike, dashed: toe-off, red: unstable stride)", fontsize=10)
+    axes[-1].set_xlabel("time [s]")
+    return fig
+
+
+def torques_figure(time_s: FloatArray, torques: dict[str, FloatArray], start: np.ndarray, stop: np.ndarray,
+                   toe_off: np.ndarray, strides: np.ndarray, status: list[str]) -> Figure:
+    """Active, passive and net knee and hip torques [N m, flexor positive] over the strides ``strides``."""
+    fig = Figure(figsize=(9, 5), layout="constrained")
+    w = _window(time_s, start, stop, strides)
+    axes = fig.subplots(2, 1, sharex=True)
+    for ax, joint in zip(axes, ("knee", "hip"), strict=True):
+        for part, style in (("net", dict(color="0.1", lw=1.6)), ("active", dict(color="#0072B2", lw=1.0)),
+                            ("passive", dict(color="#009E73", lw=1.0, ls="--"))):
+            ax.plot(time_s[w], torques[f"{joint}_{part}"][w], label=part, **style)
+        ax.axhline(0, color="0.5", lw=0.5)
+        _mark_strides(ax, time_s, start, stop, toe_off, strides, status)
+        ax.set_ylabel(f"{joint} torque [N m]\nflexor +")
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right upper", fontsize=8)
+    axes[0].set_title("Joint torques (net = active + passive)", fontsize=10)
+    axes[-1].set_xlabel("time [s]")
+    return fig
+
+
+def activations_figure(time_s: FloatArray, activation: FloatArray, start: np.ndarray, stop: np.ndarray,
+                       toe_off: np.ndarray, strides: np.ndarray, status: list[str]) -> Figure:
+    """Activations [0-1] of knee and hip muscles, flexors drawn upward and extensors downward (the paper's Fig. 6)."""
+    fig = Figure(figsize=(9, 5), layout="constrained")
+    w = _window(time_s, start, stop, strides)
+    axes = fig.subplots(2, 1, sharex=True)
+    for ax, joint in zip(axes, ("knee", "hip"), strict=True):
+        flex, ext = CHANNELS.index(f"{joint}_flexor"), CHANNELS.index(f"{joint}_extensor")
+        ax.fill_between(time_s[w], 0, activation[w, flex], color=CHANNEL_COLOURS[flex], lw=0, alpha=0.8, step="post",
+                        label=LABELS[CHANNELS[flex]])
+        ax.fill_between(time_s[w], 0, -activation[w, ext], color=CHANNEL_COLOURS[ext], lw=0, alpha=0.8, step="post",
+                        label=LABELS[CHANNELS[ext]])
+        top = max(0.05, float(np.nanmax(np.abs(activation[w, [flex, ext]])))) * 1.1
+        ax.set_ylim(-top, top)
+        ticks = ax.get_yticks()
+        ax.set_yticks(ticks, [f"{abs(t):g}" for t in ticks])
+        ax.set_ylim(-top, top)
+        ax.axhline(0, color="0.3", lw=0.6)
+        _mark_strides(ax, time_s, start, stop, toe_off, strides, status)
+        ax.set_ylabel(f"{joint}: extensor  |  flexor\nactivation [0-1]")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+    axes[0].set_title("Activations: flexors upward, extensors downward", fontsize=10)
+    axes[-1].set_xlabel("time [s]")
+    return fig
+
+
+def errors_figure(stride_errors: dict[str, FloatArray], status: list[str]) -> Figure:
+    """Distribution over strides of the mean and maximum absolute knee and hip errors [rad]."""
+    fig = Figure(figsize=(9, 4.5), layout="constrained")
+    axes = fig.subplots(2, 2)
+    ok = np.array([s == "ok" for s in status])
+    for row, joint in enumerate(("knee", "hip")):
+        for col, stat in enumerate(("mean", "max")):
+            ax = axes[row, col]
+            values = stride_errors.get(f"{joint}_error_{stat}_rad", np.full(ok.size, np.nan))
+            good, bad = values[ok & np.isfinite(values)], values[~ok & np.isfinite(values)]
+            both = np.concatenate([good, bad])
+            bins = np.histogram_bin_edges(both, bins=30) if both.size else 10
+            ax.hist(good, bins=bins, color="#0072B2", label=f"ok ({good.size})")
+            if bad.size:
+                ax.hist(bad, bins=bins, color="#D55E00", alpha=0.7, label=f"unstable ({bad.size})")
+            ax.locator_params(axis="x", nbins=5)
+            ax.set_xlabel(f"{joint} error, {stat} over the stride [rad]")
+            ax.set_ylabel("strides")
+            ax.legend(fontsize=8)
+    fig.suptitle("Per-stride tracking errors |desired - simulated|", fontsize=10)
+    return fig

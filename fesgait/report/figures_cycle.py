@@ -1,0 +1,112 @@
+"""Figures over the normalised gait cycle: mean +- sd activation, EMG overlays, variations against the baseline."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from fesgait.model.params import CHANNELS
+from fesgait.report.cycle import cycle_grid_pct
+from fesgait.report.emg import EmgComparison
+from fesgait.report.figures import CHANNEL_COLOURS, LABELS
+from fesgait.report.patterns import PatternSet
+from fesgait.report.timing import MeanSd
+
+
+def _events(ax: Axes, toe_off: MeanSd) -> None:
+    """Heel strike at 0 and 100 %, toe-off at its mean with +- sd shaded."""
+    for x in (0.0, 100.0):
+        ax.axvline(x, color="0.3", lw=0.8)
+    if np.isfinite(toe_off.mean):
+        ax.axvspan(toe_off.mean - toe_off.sd, toe_off.mean + toe_off.sd, color="0.85", lw=0)
+        ax.axvline(toe_off.mean, color="0.3", lw=0.8, ls="--")
+    ax.set_xlim(0, 100)
+
+
+def _event_labels(ax: Axes, toe_off: MeanSd) -> None:
+    top = ax.get_ylim()[1]
+    ax.text(0.5, top, "heel strike", fontsize=7, va="top", ha="left", color="0.3")
+    if np.isfinite(toe_off.mean):
+        ax.text(toe_off.mean + 0.5, top, "toe-off", fontsize=7, va="top", ha="left", color="0.3")
+
+
+def cycle_figure(p: PatternSet, threshold: float) -> Figure:
+    """Stride-normalised mean +- sd activation of each channel over 0-100 % of the gait cycle."""
+    fig = Figure(figsize=(9, 6), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    grid = cycle_grid_pct(p.mean.shape[0])
+    toe = MeanSd.of(p.events.toe_off_pct[p.events.used])
+    for k, (ax, c) in enumerate(zip(axes, CHANNELS, strict=True)):
+        _events(ax, toe)
+        ax.fill_between(grid, np.maximum(p.mean[:, k] - p.sd[:, k], 0), p.mean[:, k] + p.sd[:, k],
+                        color=CHANNEL_COLOURS[k], alpha=0.3, lw=0, label="± sd")
+        ax.plot(grid, p.mean[:, k], color=CHANNEL_COLOURS[k], lw=1.5, label="mean")
+        ax.axhline(threshold, color="0.4", lw=0.6, ls=":", label=f"threshold {threshold:g}")
+        ax.set_ylim(0, max(0.1, float(np.nanmax(p.mean[:, k] + p.sd[:, k]))) * 1.15)
+        _event_labels(ax, toe)
+        ax.set_title(LABELS[c], fontsize=9)
+        ax.set_ylabel(f"{p.signal} [0-1]")
+    axes[0].legend(fontsize=7, loc="upper center")
+    for ax in axes[2:]:
+        ax.set_xlabel("gait cycle [% from heel strike]")
+    fig.suptitle(f"{p.signal.capitalize()} over the gait cycle, mean ± sd of {int(p.events.used.sum())} strides "
+                 f"(toe-off {toe.mean:.1f} ± {toe.sd:.1f} %)", fontsize=10)
+    return fig
+
+
+def emg_figure(p: PatternSet, comparisons: list[EmgComparison]) -> Figure:
+    """Each EMG envelope (normalised to its mean's peak, right axis) over its channel's activation (left axis)."""
+    n = len(comparisons)
+    fig = Figure(figsize=(9, 2.6 * n + 0.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(n, 1, sharex=True))
+    grid = cycle_grid_pct(p.mean.shape[0])
+    toe = MeanSd.of(p.events.toe_off_pct[p.events.used])
+    for ax, cmp in zip(axes, comparisons, strict=True):
+        k = CHANNELS.index(cmp.channel)
+        _events(ax, toe)
+        ax.fill_between(grid, np.maximum(p.mean[:, k] - p.sd[:, k], 0), p.mean[:, k] + p.sd[:, k],
+                        color=CHANNEL_COLOURS[k], alpha=0.25, lw=0)
+        ax.plot(grid, p.mean[:, k], color=CHANNEL_COLOURS[k], lw=1.5, label=f"{LABELS[cmp.channel]} activation")
+        ax.set_ylim(0, max(0.1, float(np.nanmax(p.mean[:, k] + p.sd[:, k]))) * 1.15)
+        ax.set_ylabel("activation [0-1]")
+        right = ax.twinx()
+        right.fill_between(grid, np.maximum(cmp.emg_mean - cmp.emg_sd, 0), cmp.emg_mean + cmp.emg_sd, color="0.5",
+                           alpha=0.2, lw=0)
+        right.plot(grid, cmp.emg_mean, color="0.2", lw=1.2, ls="--", label=f"EMG {cmp.name}")
+        right.set_ylim(0, max(1.0, float(np.nanmax(cmp.emg_mean + cmp.emg_sd))) * 1.15)
+        right.set_ylabel("EMG [1 = peak of mean]")
+        diffs = ", ".join(f"{pr.onset_difference_pct:+.1f}" for pr in cmp.pairs if np.isfinite(pr.onset_difference_pct))
+        ax.set_title(f"{cmp.name} vs {LABELS[cmp.channel]}: r = {cmp.correlation:.2f}; onset activation - EMG "
+                     f"[% cycle]: {diffs or 'none'}", fontsize=9)
+        lines = ax.get_legend_handles_labels()[0] + right.get_legend_handles_labels()[0]
+        ax.legend(lines, [str(ln.get_label()) for ln in lines], fontsize=7, loc="upper center")
+    axes[-1].set_xlabel("gait cycle [% from heel strike]")
+    return fig
+
+
+def comparison_figure(sets: list[PatternSet], labels: list[str]) -> Figure:
+    """Per channel, the mean activation of every variation (thin) against the first set, the baseline (thick)."""
+    fig = Figure(figsize=(9, 6.5), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    colours = [f"C{i % 10}" for i in range(len(sets))]
+    base = sets[0]
+    toe = MeanSd.of(base.events.toe_off_pct[base.events.used])
+    for k, (ax, c) in enumerate(zip(axes, CHANNELS, strict=True)):
+        _events(ax, toe)
+        top = 0.1
+        for i, (p, label) in enumerate(zip(sets, labels, strict=True)):
+            grid = cycle_grid_pct(p.mean.shape[0])
+            style = dict(color="black", lw=2.0, zorder=5) if i == 0 else dict(color=colours[i], lw=1.0)
+            ax.plot(grid, p.mean[:, k], label=label, **style)
+            top = max(top, float(np.nanmax(p.mean[:, k])))
+        ax.set_ylim(0, top * 1.15)
+        _event_labels(ax, toe)
+        ax.set_title(LABELS[c], fontsize=9)
+        ax.set_ylabel("mean activation [0-1]")
+    for ax in axes[2:]:
+        ax.set_xlabel("gait cycle [% from heel strike]")
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside lower center", ncols=min(4, len(names)), fontsize=7)
+    fig.suptitle("Stride-normalised mean activation of each variation (black: baseline)", fontsize=10)
+    return fig

@@ -1,0 +1,180 @@
+"""What goes on the report page of a simulate result and of a sensitivity result, and writing it to a folder."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fesgait.errors import InputError
+from fesgait.io.atomic import atomic_output, check_can_write
+from fesgait.io.result_reader import ResultFile
+from fesgait.model.params import CHANNELS
+from fesgait.report.cycle import normalise_strides
+from fesgait.report.emg import EMG_THRESHOLD, EmgComparison, compare_emg, emg_channel
+from fesgait.report.figures import activations_figure, angles_figure, errors_figure, png_bytes, torques_figure
+from fesgait.report.figures_cycle import comparison_figure, cycle_figure, emg_figure
+from fesgait.report.html import PageFigure, emg_section, esc, page, soft_state_section, table, timing_section
+from fesgait.report.patterns import PatternOptions, PatternSet, result_pattern_sets
+
+PAGE_NAME = "index.html"
+#: Files a report may write, by result kind (``emg.png`` only with EMG), the page last.
+REPORT_FILES = {
+    "simulate": ("angles.png", "torques.png", "activations.png", "errors.png", "cycle.png", "emg.png", PAGE_NAME),
+    "sensitivity": ("comparison.png", PAGE_NAME),
+}
+
+
+@dataclass(frozen=True)
+class ReportOptions:
+    """Settings of the report.
+
+    Attributes
+    ----------
+    patterns
+        Threshold and the other pattern settings used for the timing and soft-state tables.
+    plot_strides
+        Consecutive strides drawn in the time plots (from the first stride).
+    emg_map
+        EMG name -> channel, on top of :data:`fesgait.report.emg.EMG_NAMES`.
+    emg_threshold
+        EMG activity threshold [fraction of the mean EMG's peak].
+    """
+
+    patterns: PatternOptions = field(default_factory=PatternOptions)
+    plot_strides: int = 4
+    emg_map: dict[str, str] | None = None
+    emg_threshold: float = EMG_THRESHOLD
+
+
+def emg_comparisons(result: ResultFile, p: PatternSet, options: ReportOptions) -> tuple[list[EmgComparison], list[str]]:
+    """Compare every EMG envelope that names a channel; say which ones name none."""
+    used = p.events.used
+    a, b = result.start[used], result.stop[used]
+    out, unmatched = [], []
+    for name, values in sorted(result.emg.items()):
+        channel = emg_channel(name, options.emg_map)
+        if channel is None:
+            unmatched.append(f"EMG {name!r} is not compared: its name stands for no channel (give one with "
+                             f"--emg-map {name}=CHANNEL)")
+            continue
+        k = CHANNELS.index(channel)
+        out.append(compare_emg(name, channel, p.cycles[:, :, k], normalise_strides(values, a, b),
+                               options.patterns.threshold, options.emg_threshold, options.patterns.min_gap_pct,
+                               options.patterns.min_burst_pct))
+    return out, unmatched
+
+
+def _json_attr(result: ResultFile, key: str, default: Any) -> Any:
+    """A JSON-valued root attribute, or ``default`` when it is absent or not of the default's type."""
+    try:
+        value = json.loads(result.attrs.get(key, ""))
+    except json.JSONDecodeError:
+        return default
+    return value if isinstance(value, type(default)) else default
+
+
+def _notes(lines: list[str]) -> str:
+    return "<h2>Notes</h2><ul>" + "".join(f"<li>{esc(n)}</li>" for n in lines) + "</ul>" if lines else ""
+
+
+def simulate_page(result: ResultFile, options: ReportOptions,
+                  provenance: dict[str, Any]) -> tuple[str, list[PageFigure], list[EmgComparison]]:
+    """The page of a simulate result: its HTML, its figures and the EMG comparisons."""
+    sets, skipped = result_pattern_sets(result, options.patterns)
+    p = sets[0] if sets else None
+    status = result.status[0]
+    n_plot = max(1, min(options.plot_strides, result.start.size))
+    strides = np.arange(n_plot)
+    window = (result.start, result.stop, result.toe_off, strides, status)
+    figures = [
+        ("angles.png", "Desired and simulated knee and hip angles",
+         angles_figure(result.time_s, result.angles, *window)),
+        ("torques.png", "Joint torques", torques_figure(result.time_s, result.torques, *window)),
+        ("activations.png", "Activations, flexors upward and extensors downward",
+         activations_figure(result.time_s, result.activation[0], *window)),
+        ("errors.png", "Distribution of the per-stride errors", errors_figure(result.stride_errors, status)),
+    ]
+    comparisons: list[EmgComparison] = []
+    unmatched: list[str] = []
+    sections: list[str] = []
+    notes = [f"no gait-cycle figure, timing or soft states: {skipped[0][1]}"] if p is None else list(p.notes)
+    if p is not None:
+        figures.append(("cycle.png", f"Mean ± sd {p.signal} over the gait cycle",
+                        cycle_figure(p, options.patterns.threshold)))
+        comparisons, unmatched = emg_comparisons(result, p, options)
+        if comparisons:
+            figures.append(("emg.png", "Activation against normalised EMG", emg_figure(p, comparisons)))
+        sections += [timing_section(p), soft_state_section(p)]
+    if comparisons or unmatched:
+        sections.append(emg_section(comparisons, unmatched))
+    rendered = [PageFigure(name, caption, png_bytes(fig, provenance)) for name, caption, fig in figures]
+    summary = _json_attr(result, "summary", {})
+    summary_rows = [[k, json.dumps(v) if isinstance(v, dict) else v] for k, v in summary.items()]
+    sections += ["<h2>Summary of the result</h2>" + table(["figure", "value"], summary_rows, 1),
+                 _notes([*notes, *_json_attr(result, "notes", [])])]
+    try:
+        subject = result.subject().name
+    except InputError:
+        subject = "subject"
+    title = f"fesgait report: {subject} on {Path(result.attrs.get('trajectory_file', '?')).name}"
+    return page(title, provenance, sections, rendered), rendered, comparisons
+
+
+def variation_label(index: int, changes: dict[str, Any], label: str = "", width: int = 48) -> str:
+    """Short text for a variation: ``0 baseline``, ``3: <label>`` or ``3: path=value, ...``."""
+    if not changes:
+        return f"{index} baseline"
+    text = f"{index}: " + (label or ", ".join(f"{k}={v}" for k, v in changes.items()))
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def sensitivity_page(result: ResultFile, options: ReportOptions,
+                     provenance: dict[str, Any]) -> tuple[str, list[PageFigure]]:
+    """The comparison page of a sensitivity result: each variation's mean activation against the baseline."""
+    assert result.variations is not None
+    v = result.variations
+    sets, skipped = result_pattern_sets(result, options.patterns)
+    if not sets or sets[0].run != 0:
+        raise InputError(str(result.path), ["the baseline (variation 0) has no usable stride: "
+                                            + (skipped[0][1] if skipped else "none")])
+    names = [v.labels[k] if v.labels else "" for k in range(result.n_runs)]
+    labels = [variation_label(p.run, p.changes, names[p.run]) for p in sets]
+    fig = PageFigure("comparison.png", "Mean activation of each variation against the baseline",
+                     png_bytes(comparison_figure(sets, labels), provenance))
+    header = ["variation", "changes", "strides ok", *(f"{c} [{u}]" for c, u in zip(v.columns, v.units, strict=True))]
+    rows = []
+    for k in range(result.n_runs):
+        ok = sum(s == "ok" for s in result.status[k])
+        rows.append([variation_label(k, v.changes[k], names[k], width=200), json.dumps(v.changes[k]),
+                     f"{ok}/{len(result.status[k])}", *(f"{x:.4g}" for x in v.table[k])])
+    sections = ["<h2>Variations</h2>" + table(header, rows, 2),
+                "<h2>Baseline stimulation timing and soft states</h2>" + timing_section(sets[0])
+                + soft_state_section(sets[0]),
+                _notes([f"variation {k} not drawn: {r}" for k, r in skipped])]
+    return page("fesgait sensitivity report", provenance, sections, [fig]), [fig]
+
+
+def check_report_folder(folder: Path, kind: str, force: bool) -> None:
+    """Refuse a folder that cannot be made, or report files in it that exist (unless ``force``)."""
+    if folder.exists() and not folder.is_dir():
+        raise InputError(str(folder), ["exists and is not a folder"])
+    if not folder.exists():
+        check_can_write(folder, force=False)
+        return
+    for name in REPORT_FILES[kind]:
+        check_can_write(folder / name, force)
+
+
+def write_report(folder: Path, html_text: str, figures: list[PageFigure]) -> Path:
+    """Write the figures and then the page into ``folder`` (made if absent), each file atomically."""
+    folder.mkdir(exist_ok=True)
+    for f in figures:
+        with atomic_output(folder / f.file_name) as tmp:
+            tmp.write_bytes(f.png)
+    with atomic_output(folder / PAGE_NAME) as tmp:
+        tmp.write_text(html_text, encoding="utf-8")
+    return folder / PAGE_NAME
