@@ -80,7 +80,7 @@ def simulate(
     work = sum(s.n_samples for s in inputs.prepared.strides)
     show = not no_progress and console.is_terminal and work >= PROGRESS_MIN_STRIDE_STEPS
     if show:
-        with Progress(TextColumn("simulating"), BarColumn(), TextColumn("{task.completed}/{task.total} steps"),
+        with Progress(TextColumn("simulating"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                       TimeRemainingColumn(), console=err_console, transient=True) as bar:
             task = bar.add_task("simulate", total=None)
             result, attrs = run_simulation(inputs, settings,
