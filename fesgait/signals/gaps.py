@@ -37,7 +37,8 @@ def fill_short_gaps(x: FloatArray, time_s: FloatArray, max_gap_s: float,
         Longest gap to fill [s].
     allowed_missing
         Optional mask of samples where a missing value is expected and is not a gap (for example the centre of
-        pressure while the foot is off the ground).
+        pressure while the foot is off the ground).  A short gap between such samples and valid ones (the
+        centre of pressure while the foot is only lightly loaded) is filled by holding the valid neighbour.
 
     Returns
     -------
@@ -51,13 +52,16 @@ def fill_short_gaps(x: FloatArray, time_s: FloatArray, max_gap_s: float,
     gaps: list[Gap] = []
     n = x.size
     for a, b in finite_runs(missing):
-        if a == 0 or b == n:
-            gaps.append(Gap(a, b, False))
-            continue
-        dt = (time_s[b] - time_s[a - 1]) / (b - a + 1)
-        span = (b - a) * dt
-        if span <= max_gap_s + 1e-9:
+        left_ok = a > 0 and np.isfinite(x[a - 1])
+        right_ok = b < n and np.isfinite(x[b])
+        span = time_s[min(b, n - 1)] - time_s[a] if b - a > 1 else 0.0
+        short = span <= max_gap_s + 1e-9
+        if left_ok and right_ok and short:
             x[a:b] = np.interp(time_s[a:b], [time_s[a - 1], time_s[b]], [x[a - 1], x[b]])
+            gaps.append(Gap(a, b, True))
+        elif allowed_missing is not None and short and (left_ok or right_ok) and (
+                (a > 0 and allowed_missing[a - 1]) or (b < n and allowed_missing[b])):
+            x[a:b] = x[a - 1] if left_ok else x[b]
             gaps.append(Gap(a, b, True))
         else:
             gaps.append(Gap(a, b, False))

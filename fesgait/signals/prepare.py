@@ -32,8 +32,10 @@ from fesgait.signals.resample import needs_resampling, resample_events, resample
 
 KINEMATIC = ("trunk_rad", "hip_rad", "knee_rad", "hip_acc_x_m_s2", "hip_acc_y_m_s2", "hip_x_m", "hip_y_m")
 FORCE = ("grf_x_n", "grf_y_n", "cop_x_m")
-#: Signals the model needs at every sample of a stride.
-MODEL_INPUTS = ("trunk_rad", "hip_rad", "knee_rad", "grf_x_n", "grf_y_n", "hip_acc_x_m_s2", "hip_acc_y_m_s2")
+#: Signals a stride needs at every state (samples a..b): the desired motion and the trunk.
+KINEMATIC_INPUTS = ("trunk_rad", "hip_rad", "knee_rad")
+#: Signals a stride needs at every step (samples a..b-1): the prescribed loads and hip motion.
+STEP_INPUTS = ("grf_x_n", "grf_y_n", "hip_acc_x_m_s2", "hip_acc_y_m_s2")
 
 
 @dataclass(frozen=True)
@@ -102,10 +104,9 @@ class PreparedTrajectory:
         return phi_t - s["knee_rad"], phi_t
 
 
-def _fill_gaps(rec: Recording, settings: Settings) -> tuple[dict[str, FloatArray], np.ndarray, list[str]]:
-    """Fill short gaps on the original samples; return signals, the invalid mask and notes."""
+def _fill_gaps(rec: Recording, settings: Settings) -> tuple[dict[str, FloatArray], list[str]]:
+    """Fill short gaps on the original samples; return the signals (long gaps still missing) and notes."""
     notes: list[str] = []
-    invalid = np.zeros(rec.n_samples, bool)
     out: dict[str, FloatArray] = {}
     unloaded = rec.grf_y_n < settings.strides.release_threshold_n
     for name, x in rec.signals().items():
@@ -123,12 +124,10 @@ def _fill_gaps(rec: Recording, settings: Settings) -> tuple[dict[str, FloatArray
                 notes.append(f"{name}: {g.stop - g.start} missing sample(s) from line {rec.line_of(g.start)} "
                              f"({rec.time_s[g.start]:.3f} s, {span:.3f} s long) not filled; strides touching "
                              "them are left out")
-                if not name.startswith("emg_"):
-                    invalid[g.start:g.stop] = True
         if name == "cop_x_m":
             filled = np.where(unloaded, np.nan, filled)
         out[name] = filled
-    return out, invalid, notes
+    return out, notes
 
 
 def prepare_trajectory(rec: Recording, settings: Settings) -> PreparedTrajectory:
@@ -141,7 +140,7 @@ def prepare_trajectory(rec: Recording, settings: Settings) -> PreparedTrajectory
     """
     sig_set, stride_set = settings.signals, settings.strides
     step = settings.solver.step_s
-    signals, invalid, notes = _fill_gaps(rec, settings)
+    signals, notes = _fill_gaps(rec, settings)
     time = rec.time_s
     heel_marks = rec.heel_strike
 
@@ -151,7 +150,6 @@ def prepare_trajectory(rec: Recording, settings: Settings) -> PreparedTrajectory
         notes.append(f"resampled to the solver step of {step * 1000:g} ms by linear interpolation ({why}); "
                      f"{time.size} samples became {grid.size}")
         signals = {k: resample_linear(time, v, grid) for k, v in signals.items()}
-        invalid = resample_linear(time, invalid.astype(float), grid) > 0
         if heel_marks is not None:
             heel_marks = resample_events(time, heel_marks, grid)
         time = grid
@@ -177,8 +175,17 @@ def prepare_trajectory(rec: Recording, settings: Settings) -> PreparedTrajectory
     # Forward difference, as in the Euler step (A1); the last sample repeats the one before.
     trunk_vel = np.diff(signals["trunk_rad"]) / step
     signals["trunk_vel_rad_s"] = np.append(trunk_vel, trunk_vel[-1])
-    for name in MODEL_INPUTS:
-        invalid |= ~np.isfinite(signals[name])
+    # What a stride of samples [a, b) needs: the desired angles (and the trunk, for clipping) up to its last
+    # state b; the prescribed forces and hip motion at its steps a .. b-1.  Past b the desired angles are only a
+    # look-ahead target, which the controller does without where it is missing (A8).
+    kin_bad = np.zeros(time.size, bool)
+    for name in KINEMATIC_INPUTS:
+        kin_bad |= ~np.isfinite(signals[name])
+    step_bad = np.zeros(time.size, bool)
+    for name in STEP_INPUTS:
+        step_bad |= ~np.isfinite(signals[name])
+    if "cop_x_m" in signals:
+        step_bad |= ~np.isfinite(signals["cop_x_m"]) & (raw_grf_y >= stride_set.release_threshold_n)
 
     min_phase = max(1, round(stride_set.min_phase_s / step))
     _, toe_offs = contact_events(np.where(np.isfinite(raw_grf_y), raw_grf_y, np.nan),
@@ -209,9 +216,12 @@ def prepare_trajectory(rec: Recording, settings: Settings) -> PreparedTrajectory
         if duration < stride_set.min_stride_s or duration > stride_set.max_stride_s:
             dropped.append((stride, f"lasts {duration:.2f} s, outside {stride_set.min_stride_s:g}-"
                                     f"{stride_set.max_stride_s:g} s"))
-        elif invalid[a:b + 1].any():
-            bad = a + int(np.argmax(invalid[a:b + 1]))
-            missing = [n for n in MODEL_INPUTS if not np.isfinite(signals[n][a:b + 1]).all()] or ["cop_x_m"]
+        elif kin_bad[a:b + 1].any() or step_bad[a:b].any():
+            bad_mask = np.concatenate([kin_bad[a:b] | step_bad[a:b], kin_bad[b:b + 1]])
+            bad = a + int(np.argmax(bad_mask))
+            missing = [n for n in KINEMATIC_INPUTS if not np.isfinite(signals[n][a:b + 1]).all()]
+            missing += [n for n in STEP_INPUTS if not np.isfinite(signals[n][a:b]).all()] or (
+                [] if missing else ["cop_x_m"])
             dropped.append((stride, f"touches missing data that could not be filled ({', '.join(missing)} from "
                                     f"{time[bad]:.2f} s); a missing force is unknown, not zero"))
         else:
@@ -223,6 +233,7 @@ def prepare_trajectory(rec: Recording, settings: Settings) -> PreparedTrajectory
             r for _, r in dropped[:5])])
     emg = {k[4:]: v for k, v in signals.items() if k.startswith("emg_")}
     signals = {k: v for k, v in signals.items() if not k.startswith("emg_")}
-    return PreparedTrajectory(source=rec.source, time_s=time, step_s=step, signals=signals, valid=~invalid,
+    return PreparedTrajectory(source=rec.source, time_s=time, step_s=step, signals=signals,
+                              valid=~(kin_bad | step_bad),
                               heel_strikes=heel, toe_offs=toe_offs, strides=strides, dropped=dropped, notes=notes,
                               emg=emg)
