@@ -22,6 +22,12 @@ LINE_SEARCH = (1.0, 0.6, 0.3, 0.1, 0.03)
 MU_START, MU_MIN, MU_MAX, MU_GROWTH = 1e-6, 1e-9, 1e2, 10.0
 #: After a failed line search mu jumps to at least this, where the input QP starts to feel it.
 MU_RETRY = 1e-2
+#: Growth of the activation time constants tried first from one continuation stage to the next [-].
+CONTINUATION_RATIO = 1.25
+#: A stage whose start costs more than this times the last stage's answer is retried with a smaller step [-].
+CONTINUATION_SLACK = 3.0
+#: Smallest continuation step (fraction of the way from one sample to the subject's time constants) [-].
+CONTINUATION_MIN_STEP = 1e-3
 
 
 def _start(dp: DPProblem, settings: ControllerSettings, params: LegParams) -> Rollout:
@@ -34,14 +40,21 @@ def _start(dp: DPProblem, settings: ControllerSettings, params: LegParams) -> Ro
         # The activations wanted are these; the inputs are the excitations that make the dynamics follow them.
         x_des = np.concatenate([x_des, np.concatenate([u_id, u_id[-1:]])], axis=1)
         u_id, u_one = excitation_for(u_id, h, dyn), excitation_for(u_one, h, dyn)
-    lin = linearise(dp, x_des, u_id)
-    frames = frame_inputs(u_id, per)
-    k_ff, k_fb = backward(dp, x_des, frames, lin, np.full(dp.n_batch, MU_START))
-    lqr = rollout(dp, frames, Policy(x_des, frames, k_ff, k_fb), alpha=1.0)
-    one = rollout(dp, frame_inputs(u_one, per))
-    take = one.cost < lqr.cost
-    return Rollout(xs=np.where(take[None, None], one.xs, lqr.xs), us=np.where(take[None, None], one.us, lqr.us),
-                   cost=np.where(take, one.cost, lqr.cost))
+    return _better(_lqr_about(dp, x_des, u_id), rollout(dp, frame_inputs(u_one, per)))
+
+
+def _lqr_about(dp: DPProblem, xs: FloatArray, us: FloatArray) -> Rollout:
+    """Closed-loop run of the time-varying LQR policy about a nominal that need not be a run of this model."""
+    frames = frame_inputs(us, dp.options.stim_period_steps)
+    k_ff, k_fb = backward(dp, xs, frames, linearise(dp, xs, us), np.full(dp.n_batch, MU_START))
+    return rollout(dp, frames, Policy(xs, frames, k_ff, k_fb), alpha=1.0)
+
+
+def _better(a: Rollout, b: Rollout) -> Rollout:
+    """Per element, the cheaper of two runs."""
+    take = b.cost < a.cost
+    return Rollout(xs=np.where(take[None, None], b.xs, a.xs), us=np.where(take[None, None], b.us, a.us),
+                   cost=np.where(take, b.cost, a.cost))
 
 
 def _iterate(dp: DPProblem, run: Rollout, mu: FloatArray, stacked: DPProblem
@@ -91,22 +104,40 @@ def _converge(dp: DPProblem, run: Rollout, max_iterations: int,
     return run
 
 
-def _dynamics_stages(dyn: ActivationTimeConstants, step_s: float) -> list[ActivationTimeConstants]:
-    """Time constants for a continuation from a one-step delay to the subject's activation dynamics.
+def _stage(dyn: ActivationTimeConstants, step_s: float, s: float) -> ActivationTimeConstants:
+    """Time constants a fraction ``s`` of the way, geometrically, from one step (s = 0) to the subject's (s = 1)."""
+    act, deact = np.asarray(dyn.activation_s, float), np.asarray(dyn.deactivation_s, float)
+    return ActivationTimeConstants(step_s ** (1 - s) * act**s, step_s ** (1 - s) * deact**s)
+
+
+def _solve_with_dynamics(make: Callable[[ActivationTimeConstants], DPProblem], dyn: ActivationTimeConstants,
+                         step_s: float, settings: ControllerSettings, params: LegParams, max_iterations: int,
+                         progress: Callable[[int, int], None] | None) -> tuple[DPProblem, Rollout]:
+    """Continuation from a one-step delay to the subject's activation dynamics.
 
     With slow activation dynamics the start trajectories are poor and the iteration stalls far from the optimum.
     With both time constants equal to the step the dynamics are an exact one-sample delay (``a_{n+1} = u_n``), so
-    the one-step controller's activations, shifted by a sample, reproduce its run; from there the time constants
-    grow geometrically (about doubling per stage) to the subject's, each stage starting from the last one's answer.
+    the one-step controller's activations, shifted by a sample, reproduce its run.  From there the time constants
+    grow geometrically towards the subject's; each stage starts from the last one's answer followed by
+    time-varying LQR, and a stage whose start is much worse than the last answer is retried with a smaller step.
     """
-    act, deact = np.asarray(dyn.activation_s, float), np.asarray(dyn.deactivation_s, float)
-    slowest = float(np.max(np.maximum(act, deact)))
-    n_stages = max(1, int(np.ceil(np.log2(max(slowest / step_s, 1.0)))))
-    stages = []
-    for k in range(n_stages + 1):
-        s = k / n_stages
-        stages.append(ActivationTimeConstants(step_s ** (1 - s) * act**s, step_s ** (1 - s) * deact**s))
-    return stages
+    slowest = float(np.max(np.maximum(dyn.activation_s, dyn.deactivation_s)))
+    span = np.log(max(slowest / step_s, 1.0 + 1e-9))
+    ds = np.log(CONTINUATION_RATIO) / span
+    dp = make(_stage(dyn, step_s, 0.0))
+    run = _converge(dp, _start(dp, settings, params), max_iterations, progress)
+    s = 0.0
+    while s < 1.0:
+        s_try = min(1.0, s + ds)
+        dp_try = make(_stage(dyn, step_s, s_try))
+        per = dp_try.options.stim_period_steps
+        start = _better(_lqr_about(dp_try, run.xs, run.us), rollout(dp_try, frame_inputs(run.us, per)))
+        if np.any(start.cost > CONTINUATION_SLACK * run.cost) and ds > CONTINUATION_MIN_STEP:
+            ds /= 2.0
+            continue
+        dp, run, s = dp_try, _converge(dp_try, start, max_iterations, progress), s_try
+        ds *= 1.5
+    return dp, run
 
 
 def track_dp(params: LegParams, problem: TrackingProblem, settings: ControllerSettings, options: DPOptions,
@@ -125,17 +156,16 @@ def track_dp(params: LegParams, problem: TrackingProblem, settings: ControllerSe
     if dyn is not None:
         # The muscles' activations at heel strike are those the one-step controller needs there.
         x0 = np.concatenate([x0, one_step_inputs(params, problem, settings)[0]])
-    stages = [None] if dyn is None else _dynamics_stages(dyn, problem.step_s)
-    run = None
-    for stage in stages:
-        dp = DPProblem.build(params, problem, lam, settings.tracking_scale**2,
-                             replace(options, activation_dynamics=stage), x0.astype(float))
-        if run is None:
-            run = _start(dp, settings, params)
-        else:  # continue from the previous stage's inputs
-            run = rollout(dp, frame_inputs(run.us, options.stim_period_steps))
-        run = _converge(dp, run, options.max_iterations, progress)
-    assert run is not None
+    def make(stage: ActivationTimeConstants | None) -> DPProblem:
+        return DPProblem.build(params, problem, lam, settings.tracking_scale**2,
+                               replace(options, activation_dynamics=stage), x0.astype(float))
+
+    if dyn is None:
+        dp = make(None)
+        run = _converge(dp, _start(dp, settings, params), options.max_iterations, progress)
+    else:
+        dp, run = _solve_with_dynamics(make, dyn, problem.step_s, settings, params, options.max_iterations,
+                                       progress)
     final = rollout(dp, frame_inputs(run.us, options.stim_period_steps), record=True)
     rec = final.outputs
     assert rec is not None
