@@ -12,6 +12,7 @@ class ExitCode(IntEnum):
     INTERNAL_ERROR = 1
     BAD_INPUT = 2
     PARTIAL_FAILURE = 3
+    INTERRUPTED = 130
 
 
 class InputError(Exception):

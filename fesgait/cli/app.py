@@ -17,6 +17,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts hold units in brackets ("[s]"), which are not markup
 )
 app.command()(simulate)
 app.command()(validate)

@@ -10,6 +10,7 @@ from typing import Any, TypeVar
 
 import typer
 from rich.console import Console
+from rich.text import Text
 
 from fesgait.errors import ExitCode, InputError
 
@@ -25,7 +26,7 @@ err_console = Console(stderr=True, highlight=False, width=None if sys.stderr.isa
 def report_input_error(exc: InputError) -> None:
     """Print one line per problem on stderr."""
     for line in exc.format().splitlines():
-        err_console.print(f"[bold red]error:[/] {line}", markup=True, soft_wrap=True)
+        err_console.print(Text.assemble(("error:", "bold red"), " ", line), soft_wrap=True)
 
 
 def handle_errors(func: F) -> F:
@@ -41,10 +42,11 @@ def handle_errors(func: F) -> F:
         except typer.Exit:
             raise
         except KeyboardInterrupt:
-            err_console.print("interrupted; no output was written")
-            raise typer.Exit(130) from None
+            err_console.print("interrupted; outputs are written whole or not at all")
+            raise typer.Exit(ExitCode.INTERRUPTED) from None
         except Exception as exc:  # the last line of defence: report, never a bare traceback
-            err_console.print(f"[bold red]internal error:[/] {type(exc).__name__}: {exc}", soft_wrap=True)
+            err_console.print(Text.assemble(("internal error:", "bold red"), f" {type(exc).__name__}: {exc}"),
+                              soft_wrap=True)
             err_console.print(traceback.format_exc(), markup=False, soft_wrap=True)
             raise typer.Exit(ExitCode.INTERNAL_ERROR) from None
 

@@ -75,7 +75,7 @@ def simulate(
         check_can_write(summary_json, force)
     inputs = load_inputs(subject, trajectory, settings)
     for note in inputs.prepared.notes:
-        err_console.print(f"note: {note}", soft_wrap=True)
+        err_console.print(f"note: {note}", soft_wrap=True, markup=False)
 
     work = sum(s.n_samples for s in inputs.prepared.strides)
     show = not no_progress and console.is_terminal and work >= PROGRESS_MIN_STRIDE_STEPS
@@ -87,14 +87,14 @@ def simulate(
                                            lambda n, total: bar.update(task, completed=n, total=total))
     else:
         result, attrs = run_simulation(inputs, settings)
-    err_console.print(f"note: {result.notes[-1]}", soft_wrap=True)
+    err_console.print(f"note: {result.notes[-1]}", soft_wrap=True, markup=False)
 
     table, hidden = stride_table(result, max_rows=10**9 if all_strides else 40)
     console.print(table)
     if hidden:
         console.print(f"({hidden} strides not listed; --all-strides lists them, the HDF5 file has them all)")
     for line in feasibility_lines(result):
-        console.print(f"feasibility: {line}", soft_wrap=True)
+        console.print(f"feasibility: {line}", soft_wrap=True, markup=False)
     console.print(summary_table(result))
     write_outputs(result, attrs, out, summary_json)
     console.print(f"wrote {out}" + (f" and {summary_json}" if summary_json else ""))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from rich.markup import escape
 from rich.table import Table
 
 from fesgait.model.params import CHANNELS
@@ -29,7 +30,7 @@ def stride_table(result: SimulationResult, max_rows: int = 40) -> tuple[Table, i
     table = Table(title=f"Per-stride tracking ({result.method}, ground reaction at {result.grf_point})")
     for col in ("stride", "start [s]", "length [s]", "knee mean [rad]", "knee max [rad]", "hip mean [rad]",
                 "hip max [rad]", *(f"sat {SHORT[c]}" for c in CHANNELS), "status"):
-        table.add_column(col, justify="left" if col == "status" else "right")
+        table.add_column(escape(col), justify="left" if col == "status" else "right")
     e = result.errors
     for i in rows:
         a, b = int(result.strides_start[i]), int(result.strides_stop[i])
@@ -52,10 +53,10 @@ def summary_table(result: SimulationResult) -> Table:
     table.add_row("strides simulated", str(s["strides_total"]))
     table.add_row("strides unstable", str(s["strides_unstable"]))
     for joint in ("knee", "hip"):
-        table.add_row(f"{joint} error mean / sd / max [rad]",
+        table.add_row(escape(f"{joint} error mean / sd / max [rad]"),
                       " / ".join(_fmt(s[f"{joint}_error_{k}_rad"]) for k in ("mean", "sd", "max")))
-    table.add_row("hip force error mean [N]", _fmt(s["hip_force_error_mean_n"], 2))
-    table.add_row("hip torque error mean [N m]", _fmt(s["hip_torque_error_mean_nm"], 2))
+    table.add_row(escape("hip force error mean [N]"), _fmt(s["hip_force_error_mean_n"], 2))
+    table.add_row(escape("hip torque error mean [N m]"), _fmt(s["hip_torque_error_mean_nm"], 2))
     table.add_row("saturated samples KF / KE / HF / HE",
                   " / ".join(f"{s['saturation_fraction'][c]:.1%}" for c in CHANNELS))
     return table
