@@ -6,6 +6,7 @@ import typer
 
 from fesgait import __version__
 from fesgait.cli.generate import generate
+from fesgait.cli.import_cmd import import_trajectory
 from fesgait.cli.patterns import patterns
 from fesgait.cli.report import report
 from fesgait.cli.simulate import simulate
@@ -22,6 +23,7 @@ app = typer.Typer(
 app.command()(simulate)
 app.command()(validate)
 app.command()(generate)
+app.command("import")(import_trajectory)
 app.command()(report)
 app.command()(patterns)
 
