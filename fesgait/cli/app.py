@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from fesgait import __version__
+from fesgait.cli.batch import batch
 from fesgait.cli.generate import generate
 from fesgait.cli.import_cmd import import_trajectory
 from fesgait.cli.patterns import patterns
@@ -24,6 +25,7 @@ app.command()(simulate)
 app.command()(validate)
 app.command()(generate)
 app.command("import")(import_trajectory)
+app.command()(batch)
 app.command()(report)
 app.command()(patterns)
 

@@ -1,0 +1,99 @@
+"""``summary.csv``: one row per pair of a batch run (columns in ``docs/batch.md``), written atomically."""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from fesgait.io.atomic import atomic_output
+from fesgait.model.params import CHANNELS
+
+RowStatus = Literal["ok", "up-to-date", "failed"]
+
+@dataclass(frozen=True)
+class SummaryRow:
+    """One pair of a batch run.
+
+    Attributes
+    ----------
+    subject, trajectory
+        The input files as the plan names them (relative to the plan's folder).
+    status
+        ``ok`` (computed in this run), ``up-to-date`` (an existing result made from the same inputs, settings and
+        version was kept) or ``failed``.
+    strides, strides_unstable
+        Strides simulated and strides marked unstable [-]; None when failed.
+    knee_error_mean_rad, knee_error_max_rad, hip_error_mean_rad, hip_error_max_rad
+        Mean and largest absolute angle error over every sample of every stride [rad]; None when failed.
+    saturation_knee_flexor, saturation_knee_extensor, saturation_hip_flexor, saturation_hip_extensor
+        Fraction of the simulated samples with the channel saturated [-]; None when failed.
+    output
+        Result file name, in the output folder; empty when failed.
+    error
+        Why the pair failed, one line; empty otherwise.
+    """
+
+    subject: str
+    trajectory: str
+    status: RowStatus
+    strides: int | None = None
+    strides_unstable: int | None = None
+    knee_error_mean_rad: float | None = None
+    knee_error_max_rad: float | None = None
+    hip_error_mean_rad: float | None = None
+    hip_error_max_rad: float | None = None
+    saturation_knee_flexor: float | None = None
+    saturation_knee_extensor: float | None = None
+    saturation_hip_flexor: float | None = None
+    saturation_hip_extensor: float | None = None
+    output: str = ""
+    error: str = ""
+
+    @property
+    def succeeded(self) -> bool:
+        """Whether the pair has a result (computed now or kept)."""
+        return self.status != "failed"
+
+
+COLUMNS: tuple[str, ...] = tuple(SummaryRow.__dataclass_fields__)
+
+
+def row_from_summary(subject: str, trajectory: str, status: RowStatus, summary: dict[str, Any],
+                     output: str) -> SummaryRow:
+    """A successful row from a result's summary figures (as computed, or read back from the file)."""
+    sat = {c: float(summary["saturation_fraction"][c]) for c in CHANNELS}
+    return SummaryRow(
+        subject, trajectory, status, strides=int(summary["strides_total"]),
+        strides_unstable=int(summary["strides_unstable"]),
+        knee_error_mean_rad=float(summary["knee_error_mean_rad"]),
+        knee_error_max_rad=float(summary["knee_error_max_rad"]),
+        hip_error_mean_rad=float(summary["hip_error_mean_rad"]), hip_error_max_rad=float(summary["hip_error_max_rad"]),
+        saturation_knee_flexor=sat["knee_flexor"], saturation_knee_extensor=sat["knee_extensor"],
+        saturation_hip_flexor=sat["hip_flexor"], saturation_hip_extensor=sat["hip_extensor"], output=output,
+    )
+
+
+def failed_row(subject: str, trajectory: str, error: str) -> SummaryRow:
+    """A failed row with the reason on one line."""
+    return SummaryRow(subject, trajectory, "failed", error=" ".join(error.split()))
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else repr(value)
+    return str(value)
+
+
+def write_summary_csv(path: str | Path, rows: Iterable[SummaryRow]) -> None:
+    """Write the rows as CSV (header :data:`COLUMNS`; floats in full precision; empty cells for no value)."""
+    with atomic_output(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(COLUMNS)
+        for row in rows:
+            writer.writerow([_cell(v) for v in asdict(row).values()])

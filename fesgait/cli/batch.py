@@ -1,0 +1,175 @@
+"""``fesgait batch``: every subject on every trajectory of a plan, in parallel, resumable; see ``docs/batch.md``."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from pathlib import Path
+
+import typer
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from fesgait.batch.dask_executor import DaskExecutor
+from fesgait.batch.executors import Executor, ProcessPool
+from fesgait.batch.runner import BatchReport, run_batch
+from fesgait.batch.summary import SummaryRow
+from fesgait.cli.common import console, err_console, handle_errors
+from fesgait.cli.simulate import GrfPointChoice, UnitChoice
+from fesgait.cli.tables import SHORT
+from fesgait.config.plan import COMMAND_LINE, Plan, load_plan, plan_from_patterns
+from fesgait.control.methods import METHODS
+from fesgait.errors import InputError
+from fesgait.model.params import CHANNELS
+
+#: The controllers fesgait has (built from METHODS, so that a new method is offered here at once).
+MethodChoice = StrEnum("MethodChoice", {m: m for m in METHODS})  # type: ignore[misc]
+
+#: Pairs listed in the final table unless --all-pairs (failed pairs are always listed).
+MAX_TABLE_ROWS = 40
+#: Exit status after Ctrl-C, as for every fesgait command.
+INTERRUPTED = 130
+
+
+def _fmt(x: float | None, digits: int = 4) -> str:
+    return "" if x is None else ("nan" if x != x else f"{x:.{digits}f}")
+
+
+def _first_problem(error: str) -> str:
+    problems = error.split("; ")
+    more = f" (and {len(problems) - 1} more: see summary.csv)" if len(problems) > 1 else ""
+    return problems[0] + more
+
+
+def _most_saturated(row: SummaryRow) -> str:
+    sat = {c: getattr(row, f"saturation_{c}") or 0.0 for c in CHANNELS}
+    worst = max(sat, key=lambda c: sat[c])
+    return f"{SHORT[worst]} {sat[worst]:.0%}" if sat[worst] > 0 else "0%"
+
+
+def pairs_table(rows: list[SummaryRow], max_rows: int = MAX_TABLE_ROWS) -> tuple[Table, int]:
+    """The per-pair table (every failed pair, then the others up to ``max_rows``); and how many were left out.
+
+    Files are shown by name; ``summary.csv`` has their paths.
+    """
+    failed = [i for i, r in enumerate(rows) if not r.succeeded]
+    succeeded = [i for i, r in enumerate(rows) if r.succeeded][: max(0, max_rows - len(failed))]
+    table = Table(title="Batch: one row per pair (errors in rad)")
+    for col in ("subject", "trajectory", "status", "strides", "unstable", "knee mean", "knee max", "hip mean",
+                "hip max", "max sat", "error"):
+        numeric = col not in ("subject", "trajectory", "status", "max sat", "error")
+        table.add_column(col, justify="right" if numeric else "left", overflow="fold", no_wrap=col != "error")
+    for i in sorted(failed + succeeded):
+        r = rows[i]
+        names = escape(Path(r.subject).name), escape(Path(r.trajectory).name)
+        if not r.succeeded:
+            table.add_row(*names, "[red]failed[/]", *[""] * 7, escape(_first_problem(r.error)))
+            continue
+        table.add_row(*names, r.status, str(r.strides), str(r.strides_unstable), _fmt(r.knee_error_mean_rad),
+                      _fmt(r.knee_error_max_rad), _fmt(r.hip_error_mean_rad), _fmt(r.hip_error_max_rad),
+                      _most_saturated(r), "")
+    return table, len(rows) - len(failed) - len(succeeded)
+
+
+def resolve_plan(plan_file: Path | None, subjects: list[str] | None, trajectories: list[str] | None,
+                 config: Path | None, overrides: dict[str, object]) -> Plan:
+    """The plan from a file, or from ``--subjects`` and ``--trajectories``; :class:`InputError` if neither or both."""
+    if plan_file is not None and (subjects or trajectories):
+        raise InputError(COMMAND_LINE, [
+            f"give a plan file or --subjects and --trajectories, not both (got {plan_file} as the plan: an unquoted "
+            "glob is expanded by the shell, so quote globs: --subjects 'subjects/*.yaml')"])
+    if plan_file is not None:
+        return load_plan(plan_file, overrides, config)
+    if not subjects and not trajectories:
+        raise InputError(COMMAND_LINE, ["give a plan file, or --subjects and --trajectories"])
+    return plan_from_patterns(subjects or [], trajectories or [], None, config, overrides)
+
+
+def choose_executor(jobs: int | None, scheduler: str | None) -> Executor:
+    """A Dask executor when a scheduler is given, else a process pool of ``jobs`` workers (default: the cores)."""
+    if scheduler is not None:
+        if jobs is not None:
+            err_console.print("note: --jobs is ignored with --scheduler (the cluster's workers run the pairs)")
+        return DaskExecutor(scheduler)
+    return ProcessPool(jobs)
+
+
+def _run(plan: Plan, output_dir: Path, executor: Executor, resume: bool, show_progress: bool) -> BatchReport:
+    if not show_progress:
+        with executor:
+            return run_batch(plan, output_dir, executor, resume=resume)
+    columns = (TextColumn("pairs"), BarColumn(), MofNCompleteColumn(), TextColumn("[red]{task.fields[failed]} failed"),
+               TimeRemainingColumn())
+    with executor, Progress(*columns, console=err_console, transient=True) as bar:
+        task = bar.add_task("batch", total=len(plan.pairs), failed=0)
+        failures = 0
+
+        def advance(row: SummaryRow) -> None:
+            nonlocal failures
+            failures += not row.succeeded
+            bar.update(task, advance=1, failed=failures)
+
+        return run_batch(plan, output_dir, executor, resume=resume, on_row=advance)
+
+
+@handle_errors
+def batch(
+    plan_file: Path | None = typer.Argument(None, metavar="PLAN", help="Plan YAML (see docs/batch.md)."),
+    output: Path | None = typer.Option(None, "-o", "--output",
+                                       help="Output folder (default: the plan's output:)."),
+    subjects: list[str] | None = typer.Option(None, "--subjects",
+                                              help="Subject files or glob (quoted), without a plan; repeatable."),
+    trajectories: list[str] | None = typer.Option(None, "--trajectories",
+                                                  help="Trajectory files or glob (quoted), without a plan."),
+    jobs: int | None = typer.Option(None, "--jobs", min=1, help="Worker processes (default: the cores)."),
+    scheduler: str | None = typer.Option(None, "--scheduler",
+                                         help="Run on a Dask cluster: scheduler address, e.g. tcp://host:8786."),
+    resume: bool = typer.Option(True, "--resume/--force",
+                                help="Keep results made from the same inputs and settings (default), or rerun all."),
+    config: Path | None = typer.Option(None, "--config", help="Settings YAML, for a plan without settings:."),
+    method: MethodChoice | None = typer.Option(None, help="Controller (default exact)."),
+    grf_point: GrfPointChoice | None = typer.Option(None, "--grf-point",
+                                                    help="Where the ground reaction acts (default auto)."),
+    tracking_unit: UnitChoice | None = typer.Option(None, "--tracking-unit",
+                                                    help="Unit of the angle errors in the cost (default deg)."),
+    lambda_1: float | None = typer.Option(None, "--lambda-1", help="Weight of the knee activations."),
+    lambda_2: float | None = typer.Option(None, "--lambda-2", help="Weight of the hip activations."),
+    step_s: float | None = typer.Option(None, "--step-s", help="Solver step in seconds (default 0.01)."),
+    cutoff_freq_hz: float | None = typer.Option(None, "--cutoff-hz", help="Low-pass cut-off [Hz]."),
+    no_progress: bool = typer.Option(False, "--no-progress", help="Do not show a progress bar."),
+    all_pairs: bool = typer.Option(False, "--all-pairs", help="List every pair in the table."),
+) -> None:
+    """Run every pair of a plan (subjects x trajectories): one HDF5 result per pair and OUTDIR/summary.csv.
+
+    Exit status 0 when every pair has a result, 3 when some failed (summary.csv says why), 2 for a bad plan.
+    """
+    overrides: dict[str, object] = {
+        "solver.method": method.value if method else None,
+        "solver.grf_point": grf_point.value if grf_point else None,
+        "solver.tracking_unit": tracking_unit.value if tracking_unit else None,
+        "solver.lambda_1": lambda_1, "solver.lambda_2": lambda_2, "solver.step_s": step_s,
+        "signals.cutoff_freq_hz": cutoff_freq_hz,
+    }
+    plan = resolve_plan(plan_file, subjects, trajectories, config, overrides)
+    output_dir = output or plan.output_dir
+    if output_dir is None:
+        raise InputError("-o", ["no output folder: give -o OUTDIR, or output: in the plan"])
+    executor = choose_executor(jobs, scheduler)
+    show = not no_progress and err_console.is_terminal
+    try:
+        report = _run(plan, output_dir, executor, resume, show)
+    except KeyboardInterrupt:
+        again = "the same command" if resume else "it again without --force"
+        err_console.print("interrupted: the results written so far are complete and no summary.csv was written; "
+                          f"run {again} to go on from there")
+        raise typer.Exit(INTERRUPTED) from None
+
+    for reason, n in sorted(report.rerun_reasons.items()):
+        err_console.print(f"note: {n} existing result(s) made again: {reason}", soft_wrap=True, markup=False)
+    table, hidden = pairs_table(report.rows, max_rows=len(report.rows) if all_pairs else MAX_TABLE_ROWS)
+    console.print(table)
+    if hidden:
+        console.print(f"({hidden} pairs not listed; --all-pairs lists them, summary.csv has them all)")
+    console.print(f"{len(report.rows)} pairs: {report.count('ok')} computed, {report.count('up-to-date')} up to "
+                  f"date, {report.count('failed')} failed; wrote {report.summary_path}", markup=False)
+    raise typer.Exit(report.exit_code)
