@@ -38,3 +38,12 @@ def test_unknown_or_invalid_keys_are_errors(tmp_path: Path, text: str) -> None:
 def test_clip_with_zero_lambda_is_refused() -> None:
     with pytest.raises(InputError, match="lambda"):
         load_settings(None, {"solver.method": "clip", "solver.lambda_2": 0.0})
+
+
+def test_method_choices_match_the_controllers() -> None:
+    from typing import get_args
+
+    from fesgait.config.settings import SolverSettings
+    from fesgait.control.methods import METHODS
+
+    assert set(get_args(SolverSettings.model_fields["method"].annotation)) == set(METHODS)
