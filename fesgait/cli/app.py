@@ -10,6 +10,7 @@ from fesgait.cli.generate import generate
 from fesgait.cli.import_cmd import import_trajectory
 from fesgait.cli.patterns import patterns
 from fesgait.cli.report import report
+from fesgait.cli.sensitivity import SensitivityCommand, sensitivity
 from fesgait.cli.simulate import simulate
 from fesgait.cli.validate import validate
 
@@ -28,6 +29,7 @@ app.command("import")(import_trajectory)
 app.command()(batch)
 app.command()(report)
 app.command()(patterns)
+app.command(cls=SensitivityCommand)(sensitivity)
 
 
 def _version(value: bool) -> None:

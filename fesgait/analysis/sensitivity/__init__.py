@@ -1,0 +1,35 @@
+"""Sensitivity of a subject's pattern to errors in its parameters and data (the paper's sensitivity analysis).
+
+Modules, in the order the data flow: :mod:`.selectors` (what to vary: grammar, changes, grids), :mod:`.apply`
+(scaled parameters, shifted signals), :mod:`.runner` (the chunked variation x stride batch), :mod:`.patterns` and
+:mod:`.table` (figures per variation), :mod:`.limits` (find-limit bisection), :mod:`.sweep` (the whole run) and
+:mod:`.files` (the HDF5 and JSON outputs, the only module here that writes files).  ``docs/sensitivity.md``
+describes the command and its outputs.
+"""
+
+from fesgait.analysis.sensitivity.selectors import (
+    Selector,
+    SelectorError,
+    Variation,
+    grid,
+    parse_changes,
+    parse_selector,
+    plan_variations,
+    selector_help,
+)
+from fesgait.analysis.sensitivity.sweep import SensitivityResult, run_sensitivity
+from fesgait.analysis.sensitivity.table import TABLE_COLUMNS
+
+__all__ = [
+    "TABLE_COLUMNS",
+    "Selector",
+    "SelectorError",
+    "SensitivityResult",
+    "Variation",
+    "grid",
+    "parse_changes",
+    "parse_selector",
+    "plan_variations",
+    "run_sensitivity",
+    "selector_help",
+]
