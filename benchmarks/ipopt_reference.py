@@ -24,13 +24,15 @@ from fesgait.model.segments import GRAVITY_M_S2
 
 @dataclass(frozen=True)
 class IpoptSolution:
-    """States ``(N+1, 4)``, activations ``(N, 4)``, the cost (A5)-(A6), solver status and wall time [s]."""
+    """States ``(N+1, 4)``, activations ``(N, 4)``, the cost (A5)-(A6), solver status, wall time [s] and the
+    largest violation of the Euler steps by the returned point [rad or rad/s]."""
 
     states: np.ndarray
     activation: np.ndarray
     cost: float
     status: str
     seconds: float
+    dynamics_residual: float
 
 
 def _scalar(p: LegParams, name: str, b: int) -> float:
@@ -42,7 +44,6 @@ def _model(params: LegParams, problem: TrackingProblem, b: int):  # type: ignore
     """CasADi function ``accel(x, u, n) -> (phi_S'', phi_T'')`` for batch element b."""
     import casadi as ca
 
-    h = problem.step_s
     inp = problem.inputs
     ms, ls, ds, js = (_scalar(params, k, b) for k in (
         "shank_mass_kg", "shank_length_m", "shank_com_m", "shank_inertia_kg_m2"))
@@ -100,7 +101,7 @@ def _model(params: LegParams, problem: TrackingProblem, b: int):  # type: ignore
 
 def solve_stride(params: LegParams, problem: TrackingProblem, b: int, lambda_1: float, lambda_2: float,
                  tracking_scale: float, x_guess: np.ndarray, u_guess: np.ndarray,
-                 print_level: int = 0) -> IpoptSolution:
+                 print_level: int = 0, max_iterations: int = 3000) -> IpoptSolution:
     """Solve batch element ``b`` of ``problem`` with IPOPT from the initial guess (states ``(N+1, 4)``, inputs
     ``(N, 4)``)."""
     import casadi as ca
@@ -137,7 +138,8 @@ def solve_stride(params: LegParams, problem: TrackingProblem, b: int, lambda_1: 
     opti.minimize(cost)
     opti.set_initial(x, x_guess.T)
     opti.set_initial(u, u_guess.T)
-    opti.solver("ipopt", {"print_time": False}, {"print_level": print_level, "max_iter": 3000, "tol": 1e-8})
+    opti.solver("ipopt", {"print_time": False}, {"print_level": print_level, "max_iter": max_iterations, "tol": 1e-8,
+                                                 "mu_strategy": "adaptive"})
     t0 = time.perf_counter()
     try:
         sol = opti.solve()
@@ -148,7 +150,14 @@ def solve_stride(params: LegParams, problem: TrackingProblem, b: int, lambda_1: 
         status = f"not solved ({exc})"
         xs, us = opti.debug.value(x).T, opti.debug.value(u).T
         value = float(opti.debug.value(cost))
-    return IpoptSolution(states=xs, activation=us, cost=value, status=status, seconds=time.perf_counter() - t0)
+    seconds = time.perf_counter() - t0
+    residual = 0.0
+    for n in range(n_steps):
+        a2, a4 = accel(xs[n], us[n], n)
+        step = np.array([xs[n, 1], float(a2), xs[n, 3], float(a4)])
+        residual = max(residual, float(np.max(np.abs(xs[n + 1] - xs[n] - h * step))))
+    return IpoptSolution(states=xs, activation=us, cost=value, status=status, seconds=seconds,
+                         dynamics_residual=residual)
 
 
 def model_mismatch(params: LegParams, problem: TrackingProblem, b: int, states: np.ndarray,
