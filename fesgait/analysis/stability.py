@@ -16,19 +16,20 @@ from fesgait.model.dynamics import joint_angles
 from fesgait.model.params import LegParams
 
 
-def _longest_run(flags: np.ndarray) -> tuple[int, int]:
-    """Length and start index of the longest run of True in a 1-D array."""
-    best, best_start, run, start = 0, -1, 0, 0
-    for i, f in enumerate(flags):
-        if f:
-            if run == 0:
-                start = i
-            run += 1
-            if run > best:
-                best, best_start = run, start
-        else:
-            run = 0
-    return best, best_start
+def longest_runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Length and start index of the longest run of True in each column of a ``(n_samples, n_batch)`` array.
+
+    Columns without a True value get length 0 and start -1.  One pass over the samples, vectorised over columns.
+    """
+    run = np.zeros(flags.shape[1], np.int64)
+    best = np.zeros(flags.shape[1], np.int64)
+    best_end = np.full(flags.shape[1], -1, np.int64)
+    for i, row in enumerate(flags):
+        run = np.where(row, run + 1, 0)
+        longer = run > best
+        best = np.where(longer, run, best)
+        best_end = np.where(longer, i, best_end)
+    return best, np.where(best > 0, best_end - best + 1, -1)
 
 
 def stride_status(params: LegParams, motion: BatchMotion, result: TrackingResult, step_s: float,
@@ -43,6 +44,8 @@ def stride_status(params: LegParams, motion: BatchMotion, result: TrackingResult
     pinned_k = result.knee_bound_hit[:n_rows] & knee_inside & motion.mask
     pinned_h = result.hip_bound_hit[:n_rows] & hip_inside & motion.mask
     max_pinned = int(np.floor(max_pinned_s / step_s))
+    run_k, start_k = longest_runs(pinned_k)
+    run_h, start_h = longest_runs(pinned_h)
     statuses = []
     for b in range(motion.mask.shape[1]):
         n = int(motion.mask[:, b].sum())
@@ -61,8 +64,7 @@ def stride_status(params: LegParams, motion: BatchMotion, result: TrackingResult
                           f"(first at {pct(int(over[0]))})")
                 break
         if not reason:
-            for joint, pinned in (("knee", pinned_k[:n, b]), ("hip", pinned_h[:n, b])):
-                length, start = _longest_run(pinned)
+            for joint, length, start in (("knee", run_k[b], start_k[b]), ("hip", run_h[b], start_h[b])):
                 if length > max_pinned:
                     reason = (f"{joint} held at its range-of-motion bound for {length * step_s:.2f} s from "
                               f"{pct(start)} while the desired angle is inside the range")
