@@ -1,4 +1,4 @@
-"""Speed and memory of the one-step controller (`exact`, `clip`) against a naive per-sample scipy loop.
+"""Speed and memory of the controllers (`exact`, `clip`, and `dp` up to 230 strides) against a naive scipy loop.
 
 Prints stride-steps per second (median of repeated runs) at batch sizes 1, 230 and 10,000 strides, the ratios that
 the targets are stated in (measured in this same run, so machine noise cancels), and the peak memory of a
@@ -30,7 +30,8 @@ from scipy.optimize import minimize
 
 from fesgait.config.settings import Settings
 from fesgait.config.subject import load_subject
-from fesgait.control.loop import ControllerSettings, TrackingProblem, initial_state, track
+from fesgait.control.loop import ControllerSettings, TrackingProblem, initial_state
+from fesgait.control.methods import run_controller
 from fesgait.control.onestep import step_cost, step_problem
 from fesgait.io.trajectory_csv import read_trajectory_csv
 from fesgait.model.dynamics import ExternalInputs, dynamics_terms
@@ -58,7 +59,7 @@ def rate(params: object, prob: TrackingProblem, method: str, repeats: int) -> fl
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        track(params, prob, ControllerSettings(method=method))  # type: ignore[arg-type]
+        run_controller(params, prob, ControllerSettings(method=method))  # type: ignore[arg-type]
         times.append(time.perf_counter() - t0)
     return steps / statistics.median(times)
 
@@ -128,8 +129,10 @@ def main() -> None:
     for n_batch in (1, 230, 10_000):
         params, prob = make_problem(n_batch)
         reps = args.repeats if n_batch < 10_000 else max(3, args.repeats // 2)
-        for method in ("exact", "clip"):
-            r = rate(params, prob, method, reps)
+        for method in ("exact", "clip", "dp"):
+            if method == "dp" and n_batch > 230:
+                continue  # dp's figures at this size would take minutes; bench_dp.py covers dp in depth
+            r = rate(params, prob, method, reps if method != "dp" else 3)
             figures[f"{method}_{n_batch}"] = r
             print(f"{n_batch:>7} {method:>6} {r:>16,.0f}")
     params, prob = make_problem(args.naive_strides)
