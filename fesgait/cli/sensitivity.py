@@ -13,11 +13,6 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 from typer.core import TyperCommand
 
-from fesgait.analysis.sensitivity.files import (
-    open_sensitivity_file,
-    sensitivity_provenance,
-    write_summary_json,
-)
 from fesgait.analysis.sensitivity.limits import Limit, LimitCriterion
 from fesgait.analysis.sensitivity.selectors import (
     SelectorError,
@@ -34,6 +29,11 @@ from fesgait.control.methods import METHODS
 from fesgait.errors import InputError
 from fesgait.io.atomic import check_can_write
 from fesgait.io.hashing import file_sha256
+from fesgait.io.sensitivity_h5 import (
+    open_sensitivity_file,
+    sensitivity_provenance,
+    write_summary_json,
+)
 from fesgait.jobs import load_inputs
 from fesgait.model.params import CHANNELS
 

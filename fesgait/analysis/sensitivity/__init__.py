@@ -2,8 +2,8 @@
 
 Modules, in the order the data flow: :mod:`.selectors` (what to vary: grammar, changes, grids), :mod:`.apply`
 (scaled parameters, shifted signals), :mod:`.runner` (the chunked variation x stride batch), :mod:`.patterns` and
-:mod:`.table` (figures per variation), :mod:`.limits` (find-limit bisection), :mod:`.sweep` (the whole run) and
-:mod:`.files` (the HDF5 and JSON outputs, the only module here that writes files).  ``docs/sensitivity.md``
+:mod:`.table` (figures per variation), :mod:`.limits` (find-limit bisection) and :mod:`.sweep` (the whole run).
+Nothing here writes files: the HDF5 and JSON outputs are :mod:`fesgait.io.sensitivity_h5`.  ``docs/sensitivity.md``
 describes the command and its outputs.
 """
 
