@@ -1,6 +1,6 @@
 """The outputs of ``fesgait sensitivity``: the HDF5 file (layout in ``docs/sensitivity.md``) and the JSON summary.
 
-The only module of the package that writes files.  The HDF5 file is opened before the batch runs, so that the
+The HDF5 file is opened before the batch runs, so that the
 activations of every variation go to disk chunk by chunk (:meth:`SensitivityFile.write_activation`) instead of
 being held in memory; it appears under its name only when everything has been written (atomic output).
 """
