@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from enum import StrEnum
 from pathlib import Path
 
 import typer
@@ -15,20 +14,25 @@ from fesgait.batch.executors import Executor, ProcessPool
 from fesgait.batch.runner import BatchReport, run_batch
 from fesgait.batch.summary import SummaryRow
 from fesgait.cli.common import console, err_console, handle_errors
-from fesgait.cli.simulate import GrfPointChoice, UnitChoice
+from fesgait.cli.options import (
+    CutoffOption,
+    GrfPointOption,
+    Lambda1Option,
+    Lambda2Option,
+    MethodOption,
+    NoProgressOption,
+    StepOption,
+    StimPeriodOption,
+    TrackingUnitOption,
+    solver_overrides,
+)
 from fesgait.cli.tables import SHORT
 from fesgait.config.plan import COMMAND_LINE, Plan, load_plan, plan_from_patterns
-from fesgait.control.methods import METHODS
-from fesgait.errors import InputError
+from fesgait.errors import ExitCode, InputError
 from fesgait.model.params import CHANNELS
-
-#: The controllers fesgait has (built from METHODS, so that a new method is offered here at once).
-MethodChoice = StrEnum("MethodChoice", {m: m for m in METHODS})  # type: ignore[misc]
 
 #: Pairs listed in the final table unless --all-pairs (failed pairs are always listed).
 MAX_TABLE_ROWS = 40
-#: Exit status after Ctrl-C, as for every fesgait command.
-INTERRUPTED = 130
 
 
 def _fmt(x: float | None, digits: int = 4) -> str:
@@ -127,29 +131,23 @@ def batch(
     resume: bool = typer.Option(True, "--resume/--force",
                                 help="Keep results made from the same inputs and settings (default), or rerun all."),
     config: Path | None = typer.Option(None, "--config", help="Settings YAML, for a plan without settings:."),
-    method: MethodChoice | None = typer.Option(None, help="Controller (default exact)."),
-    grf_point: GrfPointChoice | None = typer.Option(None, "--grf-point",
-                                                    help="Where the ground reaction acts (default auto)."),
-    tracking_unit: UnitChoice | None = typer.Option(None, "--tracking-unit",
-                                                    help="Unit of the angle errors in the cost (default deg)."),
-    lambda_1: float | None = typer.Option(None, "--lambda-1", help="Weight of the knee activations."),
-    lambda_2: float | None = typer.Option(None, "--lambda-2", help="Weight of the hip activations."),
-    step_s: float | None = typer.Option(None, "--step-s", help="Solver step in seconds (default 0.01)."),
-    cutoff_freq_hz: float | None = typer.Option(None, "--cutoff-hz", help="Low-pass cut-off [Hz]."),
-    no_progress: bool = typer.Option(False, "--no-progress", help="Do not show a progress bar."),
+    method: MethodOption = None,
+    grf_point: GrfPointOption = None,
+    tracking_unit: TrackingUnitOption = None,
+    lambda_1: Lambda1Option = None,
+    lambda_2: Lambda2Option = None,
+    step_s: StepOption = None,
+    cutoff_freq_hz: CutoffOption = None,
+    stim_period_ms: StimPeriodOption = None,
+    no_progress: NoProgressOption = False,
     all_pairs: bool = typer.Option(False, "--all-pairs", help="List every pair in the table."),
 ) -> None:
     """Run every pair of a plan (subjects x trajectories): one HDF5 result per pair and OUTDIR/summary.csv.
 
     Exit status 0 when every pair has a result, 3 when some failed (summary.csv says why), 2 for a bad plan.
     """
-    overrides: dict[str, object] = {
-        "solver.method": method.value if method else None,
-        "solver.grf_point": grf_point.value if grf_point else None,
-        "solver.tracking_unit": tracking_unit.value if tracking_unit else None,
-        "solver.lambda_1": lambda_1, "solver.lambda_2": lambda_2, "solver.step_s": step_s,
-        "signals.cutoff_freq_hz": cutoff_freq_hz,
-    }
+    overrides: dict[str, object] = solver_overrides(method, grf_point, tracking_unit, lambda_1, lambda_2, step_s,
+                                                    cutoff_freq_hz, stim_period_ms)
     plan = resolve_plan(plan_file, subjects, trajectories, config, overrides)
     output_dir = output or plan.output_dir
     if output_dir is None:
@@ -162,7 +160,7 @@ def batch(
         again = "the same command" if resume else "it again without --force"
         err_console.print("interrupted: the results written so far are complete and no summary.csv was written; "
                           f"run {again} to go on from there")
-        raise typer.Exit(INTERRUPTED) from None
+        raise typer.Exit(ExitCode.INTERRUPTED) from None
 
     for reason, n in sorted(report.rerun_reasons.items()):
         err_console.print(f"note: {n} existing result(s) made again: {reason}", soft_wrap=True, markup=False)

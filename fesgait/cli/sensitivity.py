@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -24,8 +23,8 @@ from fesgait.analysis.sensitivity.selectors import (
 )
 from fesgait.analysis.sensitivity.sweep import SensitivityResult, describe_plan, run_sensitivity, sweep_setup
 from fesgait.cli.common import console, err_console, handle_errors
+from fesgait.cli.options import GrfPointOption, MethodOption, NoProgressOption, solver_overrides
 from fesgait.config.settings import Settings, load_settings
-from fesgait.control.methods import METHODS
 from fesgait.errors import InputError
 from fesgait.io.atomic import check_can_write
 from fesgait.io.hashing import file_sha256
@@ -36,15 +35,6 @@ from fesgait.io.sensitivity_h5 import (
 )
 from fesgait.jobs import load_inputs
 from fesgait.model.params import CHANNELS
-
-MethodChoice = StrEnum("MethodChoice", [(m, m) for m in METHODS])  # type: ignore[misc]
-
-
-class GrfPointChoice(StrEnum):
-    auto = "auto"
-    cop = "cop"
-    shank_end = "shank-end"
-
 
 SHORT = {"knee_flexor": "KF", "knee_extensor": "KE", "hip_flexor": "HF", "hip_extensor": "HE"}
 #: Joins the two values of one ``--vary`` into one token for the option parser (see SensitivityCommand).
@@ -210,19 +200,17 @@ def sensitivity(
     summary_json: Path | None = typer.Option(None, "--summary-json", help="Also write the table as JSON."),
     find_limit: bool = typer.Option(False, "--find-limit",
                                     help="Also bisect each selector's largest decrease and increase that tracks."),
-    method: MethodChoice | None = typer.Option(None, help="Controller (default exact)."),
-    grf_point: GrfPointChoice | None = typer.Option(None, "--grf-point",
-                                                    help="Where the ground reaction acts (default auto)."),
+    method: MethodOption = None,
+    grf_point: GrfPointOption = None,
     max_memory_gb: float | None = typer.Option(None, "--max-memory-gb",
                                                help="Peak memory of one chunk of the batch [GB] (default 2)."),
     force: bool = typer.Option(False, "--force", help="Overwrite existing output files."),
-    no_progress: bool = typer.Option(False, "--no-progress", help="Do not show a progress bar."),
+    no_progress: NoProgressOption = False,
 ) -> None:
     """(replaced below by the text with every selector)"""
     cli_sweep = _cli_sweep(vary)
     overrides: dict[str, Any] = {
-        "solver.method": method.value if method else None,
-        "solver.grf_point": grf_point.value if grf_point else None,
+        **solver_overrides(method, grf_point),
         "sensitivity.max_memory_gb": max_memory_gb,
         "sensitivity.sweeps": [{"vary": dict(cli_sweep)}] if cli_sweep else None,
     }

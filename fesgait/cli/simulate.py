@@ -2,35 +2,28 @@
 
 from __future__ import annotations
 
-from enum import StrEnum
 from pathlib import Path
 
 import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from fesgait.cli.common import console, err_console, handle_errors
+from fesgait.cli.options import (
+    CutoffOption,
+    GrfPointOption,
+    Lambda1Option,
+    Lambda2Option,
+    MethodOption,
+    NoProgressOption,
+    StepOption,
+    StimPeriodOption,
+    TrackingUnitOption,
+    solver_overrides,
+)
 from fesgait.cli.tables import feasibility_lines, stride_table, summary_table
 from fesgait.config.settings import load_settings
 from fesgait.io.atomic import check_can_write
 from fesgait.jobs import default_output_path, load_inputs, run_simulation, write_outputs
-
-
-class MethodChoice(StrEnum):
-    exact = "exact"
-    clip = "clip"
-    dp = "dp"
-
-
-class GrfPointChoice(StrEnum):
-    auto = "auto"
-    cop = "cop"
-    shank_end = "shank-end"
-
-
-class UnitChoice(StrEnum):
-    deg = "deg"
-    rad = "rad"
-
 
 #: Progress is shown when a run has at least this many stride-steps (shorter runs finish at once).
 PROGRESS_MIN_STRIDE_STEPS = 200_000
@@ -42,33 +35,23 @@ def simulate(
     trajectory: Path = typer.Argument(..., help="Trajectory CSV file."),
     output: Path | None = typer.Option(None, "-o", "--output",
                                        help="HDF5 result (default: <trajectory>.<subject>.h5 here)."),
-    method: MethodChoice | None = typer.Option(
-        None, help="exact (default): the per-step cost minimised exactly; clip: the paper's rule; dp: the whole "
-                   "stride optimised."),
+    method: MethodOption = None,
     config: Path | None = typer.Option(None, "--config", help="Settings YAML; flags override it."),
     summary_json: Path | None = typer.Option(None, "--summary-json", help="Also write the summary as JSON."),
-    grf_point: GrfPointChoice | None = typer.Option(None, "--grf-point",
-                                                    help="Where the ground reaction acts (default auto)."),
-    tracking_unit: UnitChoice | None = typer.Option(None, "--tracking-unit",
-                                                    help="Unit of the angle errors in the cost (default deg)."),
-    lambda_1: float | None = typer.Option(None, "--lambda-1", help="Weight of the knee activations."),
-    lambda_2: float | None = typer.Option(None, "--lambda-2", help="Weight of the hip activations."),
-    step_s: float | None = typer.Option(None, "--step-s", help="Solver step [s] (default 0.01)."),
-    cutoff_freq_hz: float | None = typer.Option(None, "--cutoff-hz", help="Low-pass cut-off [Hz]."),
-    stim_period_ms: float | None = typer.Option(
-        None, "--stim-period-ms", help="Stimulator frame [ms], e.g. 40: activations held over each frame (dp)."),
+    grf_point: GrfPointOption = None,
+    tracking_unit: TrackingUnitOption = None,
+    lambda_1: Lambda1Option = None,
+    lambda_2: Lambda2Option = None,
+    step_s: StepOption = None,
+    cutoff_freq_hz: CutoffOption = None,
+    stim_period_ms: StimPeriodOption = None,
     force: bool = typer.Option(False, "--force", help="Overwrite existing output files."),
-    no_progress: bool = typer.Option(False, "--no-progress", help="Do not show a progress bar."),
+    no_progress: NoProgressOption = False,
     all_strides: bool = typer.Option(False, "--all-strides", help="List every stride in the table."),
 ) -> None:
     """Compute the four activations (knee and hip, flexor and extensor) that track TRAJECTORY for SUBJECT."""
-    settings = load_settings(config, {
-        "solver.method": method.value if method else None,
-        "solver.grf_point": grf_point.value if grf_point else None,
-        "solver.tracking_unit": tracking_unit.value if tracking_unit else None,
-        "solver.lambda_1": lambda_1, "solver.lambda_2": lambda_2, "solver.step_s": step_s,
-        "signals.cutoff_freq_hz": cutoff_freq_hz, "solver.stim_period_ms": stim_period_ms,
-    })
+    settings = load_settings(config, solver_overrides(method, grf_point, tracking_unit, lambda_1, lambda_2, step_s,
+                                                      cutoff_freq_hz, stim_period_ms))
     out = output or default_output_path(subject, trajectory)
     check_can_write(out, force)
     if summary_json is not None:
