@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.ipopt_reference import solve_stride
+from fesgait.analysis.tracking_errors import mean_angle_errors
 from fesgait.config.settings import load_settings
 from fesgait.config.subject import load_subject
 from fesgait.control.dp.nominal import desired_states, inverse_dynamics_inputs
@@ -46,15 +47,6 @@ from fesgait.signals.prepare import prepare_trajectory
 
 CSU = ROOT.parent / "shared" / "data" / "real" / "csuhmc-treadmill-2d" / "rawdata.txt"
 SHIPPED = ROOT / "trajectories" / "treadmill-230.csv"
-
-
-def mean_errors(prob: TrackingProblem, states: np.ndarray) -> tuple[float, float]:
-    knee, hip = [], []
-    for b, n in enumerate(prob.n_steps):
-        x1, x3 = states[:n, 0, b], states[:n, 2, b]
-        knee.append(np.abs((x3 - x1) - (prob.z3[:n, b] - prob.z1[:n, b])))
-        hip.append(np.abs(x3 - prob.z3[:n, b]))
-    return float(np.concatenate(knee).mean()), float(np.concatenate(hip).mean())
 
 
 def timed(params: object, prob: TrackingProblem, method: str, repeats: int) -> tuple[object, float]:
@@ -84,8 +76,8 @@ def main() -> None:
                 prob = build_tracking_problem(prep, prep.strides, params, grf)
                 exact, t_exact = timed(params, prob, "exact", args.repeats)
                 dp, t_dp = timed(params, prob, "dp", args.repeats)
-                ek, eh = mean_errors(prob, exact.states)  # type: ignore[attr-defined]
-                dk, dh = mean_errors(prob, dp.states)  # type: ignore[attr-defined]
+                ek, eh = mean_angle_errors(prob, exact)  # type: ignore[arg-type]
+                dk, dh = mean_angle_errors(prob, dp)  # type: ignore[arg-type]
                 n = prob.n_batch
                 x0 = np.stack(initial_state(prob.z1, prob.z3, prob.step_s))
                 dpp = DPProblem.build(params, prob, np.ones((4, n)), (180 / np.pi) ** 2, DPOptions(), x0)  # type: ignore[arg-type]

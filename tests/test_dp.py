@@ -10,6 +10,7 @@ import pytest
 from _support import ABLE, CSU_TRIAL, SCI, need
 from test_manufactured import manufactured
 
+from fesgait.analysis.tracking_errors import mean_angle_errors
 from fesgait.config.settings import load_settings
 from fesgait.config.subject import load_subject
 from fesgait.control.boxqp import solve_box_qp
@@ -71,15 +72,6 @@ def csu_problem(subject: str, grf_point: str) -> tuple[object, TrackingProblem]:
     return params, build_tracking_problem(prep, prep.strides, params, grf_point)
 
 
-def _mean_errors(prob: TrackingProblem, states: np.ndarray) -> tuple[float, float]:
-    knee, hip = [], []
-    for b, n in enumerate(prob.n_steps):
-        x1, x3 = states[:n, 0, b], states[:n, 2, b]
-        knee.append(np.abs((x3 - x1) - (prob.z3[:n, b] - prob.z1[:n, b])))
-        hip.append(np.abs(x3 - prob.z3[:n, b]))
-    return float(np.concatenate(knee).mean()), float(np.concatenate(hip).mean())
-
-
 @pytest.mark.parametrize(("subject", "grf_point", "bound"), [
     ("able", "shank-end", 0.1), ("able", "cop", 0.1), ("sci", "shank-end", 1 / 3), ("sci", "cop", 1 / 3)])
 def test_dp_tracks_far_better_than_one_step(subject: str, grf_point: str, bound: float) -> None:
@@ -87,8 +79,8 @@ def test_dp_tracks_far_better_than_one_step(subject: str, grf_point: str, bound:
     params, prob = csu_problem(subject, grf_point)
     exact = run_controller(params, prob, ControllerSettings(method="exact"))  # type: ignore[arg-type]
     dp = run_controller(params, prob, ControllerSettings(method="dp"))  # type: ignore[arg-type]
-    ek, eh = _mean_errors(prob, exact.states)
-    dk, dh = _mean_errors(prob, dp.states)
+    ek, eh = mean_angle_errors(prob, exact)
+    dk, dh = mean_angle_errors(prob, dp)
     assert dk <= bound * ek and dh <= bound * eh, (dk / ek, dh / eh)
     assert np.all((dp.activation >= 0) & (dp.activation <= 1))
 
@@ -148,7 +140,7 @@ def test_stimulator_frames_hold_the_activations() -> None:
             frame = u[start:start + per]
             np.testing.assert_array_equal(frame, np.broadcast_to(frame[0], frame.shape))
         assert np.any(np.abs(np.diff(u[::per], axis=0)) > 1e-3)  # and they do change between frames
-    k, hh = _mean_errors(prob, got.states)
+    k, hh = mean_angle_errors(prob, got)
     assert k < 0.005 and hh < 0.005  # frames cost little tracking on this trial
 
 
@@ -165,7 +157,7 @@ def test_activation_dynamics_are_obeyed() -> None:
         # Continuous: no step larger than h / tau_act (the input moves within [0, 1]).
         assert np.max(np.abs(np.diff(a, axis=0))) <= h / 0.04 + 1e-12
         assert np.all((a >= 0) & (a <= 1))
-    k, hh = _mean_errors(prob, got.states)
+    k, hh = mean_angle_errors(prob, got)
     assert k < 0.01 and hh < 0.01
 
 

@@ -9,8 +9,8 @@ import warnings
 
 import numpy as np
 
-from fesgait.analysis.kinematics import BatchMotion
-from fesgait.control.loop import TrackingResult
+from fesgait.analysis.kinematics import BatchMotion, batch_motion
+from fesgait.control.loop import TrackingProblem, TrackingResult
 from fesgait.model.inverse import hip_joint_force, joint_torques
 from fesgait.model.params import CHANNELS, FloatArray, LegParams
 from fesgait.model.segments import segment_coefficients
@@ -75,3 +75,10 @@ def stride_errors(params: LegParams, motion: BatchMotion, result: TrackingResult
     act = lambda_1 * (u[:, 0] ** 2 + u[:, 1] ** 2) + lambda_2 * (u[:, 2] ** 2 + u[:, 3] ** 2)
     out["cost"] = step_s * np.where(mask, e1**2 + e3**2 + act, 0.0).sum(axis=0)
     return out
+
+
+def mean_angle_errors(problem: TrackingProblem, result: TrackingResult) -> tuple[float, float]:
+    """Mean absolute knee and hip errors [rad] over every sample of every element (the paper's definition)."""
+    motion = batch_motion(problem, result)
+    knee, hip = angle_errors(motion)
+    return float(knee[motion.mask].mean()), float(hip[motion.mask].mean())
