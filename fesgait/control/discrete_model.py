@@ -56,11 +56,6 @@ class StepOutput:
     hip_hit: BoolArray
 
 
-def n_state(dynamics: ActivationTimeConstants | None) -> int:
-    """Rows of the state array: 4 for the leg, 8 with activation dynamics."""
-    return 4 if dynamics is None else 8
-
-
 def activation_update(a: FloatArray, u: FloatArray, step_s: float,
                       dynamics: ActivationTimeConstants) -> tuple[FloatArray, FloatArray]:
     """Next activation and its derivative with respect to the input, ``d a_{n+1} / d u_n = h / tau``."""

@@ -22,7 +22,7 @@ import numpy as np
 from fesgait.config.mapping import MarkerTableMapping, Side
 from fesgait.errors import InputError
 from fesgait.importing.result import ImportResult
-from fesgait.importing.sagittal import segment_angle, wrap_pi
+from fesgait.importing.sagittal import joint_angles, segment_angle
 from fesgait.io.recording import Recording
 from fesgait.model.params import FloatArray
 from fesgait.signals.filtering import finite_runs
@@ -102,12 +102,13 @@ def read_marker_table(path: str | Path, mapping: MarkerMapping | None = None) ->
     trunk = segment_angle(hx, hy, sx, sy)
     thigh = segment_angle(hx, hy, kx, ky)
     shank = segment_angle(kx, ky, ax, ay)
+    hip, knee = joint_angles(trunk, thigh, shank)
     fy = col[mapping.force_y]
     with np.errstate(divide="ignore", invalid="ignore"):
         cop = np.where(fy > mapping.loaded_threshold_n, sign * col[mapping.moment_z] / fy, np.nan)
     return Recording(
         source=str(path), time_s=col[mapping.time],
-        trunk_rad=trunk, hip_rad=thigh - trunk - np.pi, knee_rad=thigh - shank,
+        trunk_rad=trunk, hip_rad=hip, knee_rad=knee,
         grf_x_n=sign * col[mapping.force_x], grf_y_n=fy,
         hip_x_m=hx, hip_y_m=hy, cop_x_m=cop,
         line_numbers=np.arange(2, n_rows + 2),
@@ -129,7 +130,6 @@ def import_marker_table(path: str | Path, side: Side, mapping: MarkerTableMappin
                        loaded_threshold_n=mapping.loaded_threshold_n,
                        forward_sign=1.0 if mapping.forward == "+X" else -1.0)
     rec = read_marker_table(path, mm)
-    rec.hip_rad, rec.knee_rad = wrap_pi(rec.hip_rad), wrap_pi(rec.knee_rad)
     dt = np.diff(rec.time_s)
     notes = [f"marker table: {rec.n_samples} rows, {rec.time_s[0]:.3f}-{rec.time_s[-1]:.3f} s, every "
              f"{float(np.median(dt)) * 1000:.4g} ms; positions [m] and forces [N] as in the file"]

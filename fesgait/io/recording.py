@@ -14,9 +14,6 @@ import numpy as np
 
 from fesgait.model.params import FloatArray
 
-#: Signals every recording must have, in the canonical order of the CSV format (angles in the ``_deg`` form).
-REQUIRED_SIGNALS = ("trunk_rad", "hip_rad", "knee_rad", "grf_x_n", "grf_y_n")
-
 
 @dataclass
 class Recording:
