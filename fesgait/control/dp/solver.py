@@ -30,12 +30,11 @@ CONTINUATION_SLACK = 3.0
 CONTINUATION_MIN_STEP = 1e-3
 
 
-def _start(dp: DPProblem, settings: ControllerSettings, params: LegParams) -> Rollout:
+def _start(dp: DPProblem, u_one: FloatArray) -> Rollout:
     """The better, per element, of (a) time-varying LQR about the desired motion and (b) the one-step run."""
     per, dyn, h = dp.options.stim_period_steps, dp.options.activation_dynamics, dp.problem.step_s
     x_des = desired_states(dp.problem)
     u_id = inverse_dynamics_inputs(dp, x_des)
-    u_one = one_step_inputs(params, dp.problem, settings)
     if dyn is not None:
         # The activations wanted are these; the inputs are the excitations that make the dynamics follow them.
         x_des = np.concatenate([x_des, np.concatenate([u_id, u_id[-1:]])], axis=1)
@@ -111,7 +110,7 @@ def _stage(dyn: ActivationTimeConstants, step_s: float, s: float) -> ActivationT
 
 
 def _solve_with_dynamics(make: Callable[[ActivationTimeConstants], DPProblem], dyn: ActivationTimeConstants,
-                         step_s: float, settings: ControllerSettings, params: LegParams, max_iterations: int,
+                         step_s: float, u_one: FloatArray, max_iterations: int,
                          progress: Callable[[int, int], None] | None) -> tuple[DPProblem, Rollout]:
     """Continuation from a one-step delay to the subject's activation dynamics.
 
@@ -125,7 +124,7 @@ def _solve_with_dynamics(make: Callable[[ActivationTimeConstants], DPProblem], d
     span = np.log(max(slowest / step_s, 1.0 + 1e-9))
     ds = np.log(CONTINUATION_RATIO) / span
     dp = make(_stage(dyn, step_s, 0.0))
-    run = _converge(dp, _start(dp, settings, params), max_iterations, progress)
+    run = _converge(dp, _start(dp, u_one), max_iterations, progress)
     s = 0.0
     while s < 1.0:
         s_try = min(1.0, s + ds)
@@ -153,19 +152,20 @@ def track_dp(params: LegParams, problem: TrackingProblem, settings: ControllerSe
     lam[2:] = np.asarray(settings.lambda_2, float)
     x0 = np.stack([np.broadcast_to(r, (n_batch,)) for r in initial_state(problem.z1, problem.z3, problem.step_s)])
     dyn = options.activation_dynamics
+    u_one = one_step_inputs(params, problem, settings)  # one of the two starts, run once
     if dyn is not None:
         # The muscles' activations at heel strike are those the one-step controller needs there.
-        x0 = np.concatenate([x0, one_step_inputs(params, problem, settings)[0]])
+        x0 = np.concatenate([x0, u_one[0]])
+
     def make(stage: ActivationTimeConstants | None) -> DPProblem:
         return DPProblem.build(params, problem, lam, settings.tracking_scale**2,
                                replace(options, activation_dynamics=stage), x0.astype(float))
 
     if dyn is None:
         dp = make(None)
-        run = _converge(dp, _start(dp, settings, params), options.max_iterations, progress)
+        run = _converge(dp, _start(dp, u_one), options.max_iterations, progress)
     else:
-        dp, run = _solve_with_dynamics(make, dyn, problem.step_s, settings, params, options.max_iterations,
-                                       progress)
+        dp, run = _solve_with_dynamics(make, dyn, problem.step_s, u_one, options.max_iterations, progress)
     final = rollout(dp, frame_inputs(run.us, options.stim_period_steps), record=True)
     rec = final.outputs
     assert rec is not None
