@@ -44,6 +44,7 @@ from fesgait.analysis.sensitivity.sweep import sweep_setup
 from fesgait.config.settings import Settings
 from fesgait.config.subject import Subject
 from fesgait.jobs import load_inputs
+from fesgait.model.params import CHANNELS
 from fesgait.simulation import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,7 +53,6 @@ SUBJECT = ROOT / "subjects" / "able-bodied.yaml"
 SWEEP = [[("c_i0-2", "-45%:+45%:11"), ("grf_shift", "-5%:+5%:9")]]
 #: A smaller memory budget, to show that the chunks keep the peak below it [GB].
 SMALL_BUDGET_GB = 0.25
-MUSCLE_ROWS = ("knee_flexor", "knee_extensor", "hip_flexor", "hip_extensor")
 
 
 def prepare() -> tuple[Subject, Any, Settings, list[Variation], SweepSetup]:
@@ -68,7 +68,7 @@ def varied_subject(subject: Subject, variation: Variation) -> Subject:
     data = subject.model_dump()
     for member, factor in variation.factors().items():
         i, j = int(member[2]), int(member[3])
-        data["muscles"][MUSCLE_ROWS[i - 1]][f"c_{i}{j}"] *= factor
+        data["muscles"][CHANNELS[i - 1]][f"c_{i}{j}"] *= factor
     return Subject.model_validate(data)
 
 
