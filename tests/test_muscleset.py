@@ -89,6 +89,13 @@ def test_the_arithmetic_is_bit_for_bit_the_equations_written_out() -> None:
                                    np.where(g[2] > 1e-9, np.maximum(th, 0.0) / g[2], 0.0),
                                    np.where(g[3] > 1e-9, np.maximum(-th, 0.0) / g[3], 0.0)]), 0.0, 1.0)
     assert np.array_equal(u, want_u, equal_nan=True)
+    # Each joint's demand by its sign: what the endurance and the stimulation policy's margins wrote out.
+    tk[3], th[4] = -0.0, np.nan
+    demand = PAPER_LEG.demand_by_sign(tk, th)
+    want_d = (np.maximum(tk, 0.0), np.maximum(-tk, 0.0), np.maximum(th, 0.0), np.maximum(-th, 0.0))
+    assert len(demand) == 4
+    for got, want in zip(demand, want_d, strict=True):
+        assert np.array_equal(got, want, equal_nan=True) and np.array_equal(np.signbit(got), np.signbit(want))
 
 
 HAMSTRINGS = Muscle("hamstrings", "HAM", (("hip", -1.0), ("knee", 1.0)), "knee", "knee")
@@ -101,6 +108,8 @@ def test_a_set_with_a_biarticular_muscle_has_no_pairs_and_says_why() -> None:
     assert "hamstrings spans two joints" in msg and "use method dp" in msg
     with pytest.raises(ValueError, match="hamstrings spans two joints"):
         leg.allocate(np.zeros(3), np.zeros(3), [np.ones(3)] * 5)
+    with pytest.raises(ValueError, match=r"hamstrings spans two joints.*least activation"):
+        leg.demand_by_sign(np.zeros(3), np.zeros(3))
     # Its torque reaches both joints, in its own direction at each.
     f = [np.full(2, 10.0)] * 5
     a = np.array([[0.0, 0.0]] * 4 + [[1.0, 0.5]])

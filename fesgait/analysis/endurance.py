@@ -59,10 +59,10 @@ def muscle_needs(params: LegParams, motion: BatchMotion, tolerance_n_m: float = 
     inputs = replace(motion.inputs, capacity_factor=None)
     need_k, need_h, cap = muscle_demand(params, segment_coefficients(params), *motion.desired, inputs,
                                         joint_torque=motion.desired_joint_torques(params))
-    demand = (np.maximum(need_k, 0.0), np.maximum(-need_k, 0.0), np.maximum(need_h, 0.0), np.maximum(-need_h, 0.0))
-    out = np.zeros((motion.mask.shape[1], 4))
+    demand = params.muscles.demand_by_sign(need_k, need_h)
+    out = np.zeros((motion.mask.shape[1], len(demand)))
     with np.errstate(divide="ignore", invalid="ignore"):
-        for i in range(4):
+        for i in range(len(demand)):
             c = np.broadcast_to(np.asarray(cap[i]), need_k.shape)
             over = demand[i] - tolerance_n_m
             ratio = np.where(over > 0.0, over / c, 0.0)

@@ -95,7 +95,7 @@ def muscle_margins(params: LegParams, motion: BatchMotion, delivered_plateau: Fl
     inputs = replace(motion.inputs, capacity_factor=None)
     need_k, need_h, cap = muscle_demand(params, segment_coefficients(params), *motion.desired, inputs,
                                         joint_torque=motion.desired_joint_torques(params))
-    demand = (np.maximum(need_k, 0.0), np.maximum(-need_k, 0.0), np.maximum(need_h, 0.0), np.maximum(-need_h, 0.0))
+    demand = params.muscles.demand_by_sign(need_k, need_h)
     n_rows = need_k.shape[0]
     keep = motion.mask.copy()
     keep[:, walked:] = False

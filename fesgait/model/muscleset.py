@@ -389,6 +389,29 @@ class MuscleSet:
                 u[ext] = np.where(e > MIN_CAPACITY_NM, np.maximum(-tau, 0.0) / e, 0.0)
         return np.clip(np.stack(u), 0.0, 1.0)
 
+    def demand_by_sign(self, tau_k: Array, tau_h: Array) -> tuple[Array, ...]:
+        """Per muscle in data order, the part of its joint's net torque [N m] that must come from it (>= 0): a
+        joint's torque ``tau`` is its flexor's where positive, ``max(tau, 0)``, and its extensor's where negative,
+        ``max(-tau, 0)`` (for the paper's leg knee flexor, knee extensor, hip flexor, hip extensor).  Needs
+        :meth:`pairs` (ValueError saying why otherwise): a set without pairs has no muscle that alone must give a
+        joint's torque, and splits the demand over its muscles by least activation instead
+        (:func:`fesgait.analysis.muscle_split.split_demand`).
+
+        Parameters
+        ----------
+        tau_k, tau_h
+            Net knee and hip torque the muscles must give [N m], flexion positive (eq. 3).
+        """
+        pairs = self.pairs()
+        if pairs is None:
+            raise ValueError("; ".join(self.problems_without_pairs(
+                "splitting a joint's torque by its sign", "split it over the muscles by least activation")))
+        out: list[Array] = [np.zeros(())] * self.n
+        for tau, (flex, ext) in zip((tau_k, tau_h), pairs, strict=True):
+            out[flex] = np.maximum(tau, 0.0)
+            out[ext] = np.maximum(-tau, 0.0)
+        return tuple(out)
+
     def pair_capacities(self, capacity: Sequence[Array]) -> tuple[Array, Array, Array, Array]:
         """``(knee flexor, knee extensor, hip flexor, hip extensor)`` capacities [N m]; needs :meth:`pairs`."""
         (kf, ke), (hf, he) = self.require_pairs()
