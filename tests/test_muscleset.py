@@ -104,6 +104,9 @@ HAMSTRINGS = Muscle("hamstrings", "HAM", (("hip", -1.0), ("knee", 1.0)), "knee",
 def test_a_set_with_a_biarticular_muscle_has_no_pairs_and_says_why() -> None:
     leg = MuscleSet((*PAPER_LEG.muscles, HAMSTRINGS), "five")
     assert leg.pairs() is None and not leg.has_pairs
+    # Its single-joint muscles keep a pair on each joint; without the knee extensor the knee has none.
+    assert leg.single_joint_pairs() == ((0, 1), (2, 3))
+    assert MuscleSet((*PAPER_LEG.muscles[::2], PAPER_LEG.muscles[3], HAMSTRINGS), "no-ke").single_joint_pairs() is None
     (msg,) = leg.problems_without_pairs("method exact")
     assert "hamstrings spans two joints" in msg and "use method dp" in msg
     with pytest.raises(ValueError, match="hamstrings spans two joints"):

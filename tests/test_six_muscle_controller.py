@@ -200,10 +200,10 @@ def _joint_torques(u: np.ndarray, capacity: np.ndarray) -> np.ndarray:
 
 
 def test_the_feedback_allocation_of_six_channels_keeps_each_joints_torque_without_negative_levels() -> None:
-    from fesgait.control.closedloop.feedback import allocate, single_joint_pairs
+    from fesgait.control.closedloop.feedback import allocate
 
-    assert single_joint_pairs(SIX_MUSCLE_LEG) == ((0, 1), (2, 3)) and single_joint_pairs(PAPER_LEG) == ((0, 1),
-                                                                                                       (2, 3))
+    assert SIX_MUSCLE_LEG.single_joint_pairs() == ((0, 1), (2, 3)) and PAPER_LEG.single_joint_pairs() == ((0, 1),
+                                                                                                         (2, 3))
     rng = np.random.default_rng(3)
     w = rng.uniform(-0.2, 0.2, (6, 200))
     capacity = rng.uniform(20.0, 80.0, (6, 200))

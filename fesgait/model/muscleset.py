@@ -194,6 +194,7 @@ class MuscleSet:
     #: Derived once (the solvers read them at every time step): spans per joint, pairs, cost groups.
     _spans: dict[str, tuple[tuple[int, float], ...]] = field(init=False, repr=False, compare=False, hash=False)
     _pairs: tuple[tuple[int, int], ...] | None = field(init=False, repr=False, compare=False, hash=False)
+    _single_pairs: tuple[tuple[int, int], ...] | None = field(init=False, repr=False, compare=False, hash=False)
     _groups: tuple[tuple[str, tuple[int, ...]], ...] = field(init=False, repr=False, compare=False, hash=False)
     _drives: tuple[int, ...] = field(init=False, repr=False, compare=False, hash=False)
     _signs: tuple[float, ...] = field(init=False, repr=False, compare=False, hash=False)
@@ -210,6 +211,7 @@ class MuscleSet:
         object.__setattr__(self, "_spans", {j: tuple((i, m.moment_arm(j)) for i, m in enumerate(self.muscles)
                                                      if m.moment_arm(j) != 0.0) for j in JOINTS})
         object.__setattr__(self, "_pairs", self._find_pairs())
+        object.__setattr__(self, "_single_pairs", self._find_single_joint_pairs())
         object.__setattr__(self, "_drives", tuple(JOINTS.index(m.drives) for m in self.muscles))
         object.__setattr__(self, "_signs", tuple(m.sign for m in self.muscles))
         object.__setattr__(self, "_groups", tuple(
@@ -280,6 +282,24 @@ class MuscleSet:
             span = self.spans(joint)
             flex = [i for i, a in span if a > 0]
             ext = [i for i, a in span if a < 0]
+            if len(flex) != 1 or len(ext) != 1:
+                return None
+            out.append((flex[0], ext[0]))
+        return tuple(out)
+
+    def single_joint_pairs(self) -> tuple[tuple[int, int], ...] | None:
+        """Per joint, the ``(flexor, extensor)`` data indices of the muscles that span that joint alone, when there is
+        exactly one of each on every joint (the paper's leg, and the six-muscle leg's four equivalent muscles); None
+        otherwise.  Where :meth:`pairs` has none, the pair that takes a joint's torque a muscle of two joints does
+        not give (the closed loop's allocation and learning correction)."""
+        return self._single_pairs
+
+    def _find_single_joint_pairs(self) -> tuple[tuple[int, int], ...] | None:
+        out = []
+        for joint in JOINTS:
+            alone = [(i, m.moment_arm(joint)) for i, m in enumerate(self.muscles) if m.joints == (joint,)]
+            flex = [i for i, a in alone if a > 0]
+            ext = [i for i, a in alone if a < 0]
             if len(flex) != 1 or len(ext) != 1:
                 return None
             out.append((flex[0], ext[0]))

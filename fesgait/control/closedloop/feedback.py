@@ -170,15 +170,15 @@ def allocate(w: FloatArray, capacity: FloatArray, muscles: MuscleSet = PAPER_LEG
     torques at full activation [N m] (only their ratio within a pair matters).
 
     A set without pairs (:meth:`~fesgait.model.muscleset.MuscleSet.pairs`; the six-muscle leg) whose joints each keep
-    one single-joint flexor and extensor (:func:`single_joint_pairs`) first hands the torque of a negative level of
-    a muscle of two joints, ``F_k w_k r_kj`` at each joint j it spans (``r_kj`` its moment-arm factor of
-    :attr:`~fesgait.model.muscleset.Muscle.arm`, the ratio at joints 0), to that joint's single-joint pair (to its
-    flexor when it flexes, else its extensor) and sets the level to 0; then each pair as above.  Any other set has
-    no antagonist to hand a level to: its levels are clipped.
+    one single-joint flexor and extensor (:meth:`~fesgait.model.muscleset.MuscleSet.single_joint_pairs`) first
+    hands the torque of a negative level of a muscle of two joints, ``F_k w_k r_kj`` at each joint j it spans
+    (``r_kj`` its moment-arm factor of :attr:`~fesgait.model.muscleset.Muscle.arm`, the ratio at joints 0), to that
+    joint's single-joint pair (to its flexor when it flexes, else its extensor) and sets the level to 0; then each
+    pair as above.  Any other set has no antagonist to hand a level to: its levels are clipped.
     """
     u = np.array(w, float)
     pairs = muscles.pairs()
-    if pairs is None and (single := single_joint_pairs(muscles)) is not None:
+    if pairs is None and (single := muscles.single_joint_pairs()) is not None:
         pairs = single
         for k, arm in _spanning_two(muscles):
             neg = u[k] < 0.0
@@ -199,21 +199,6 @@ def allocate(w: FloatArray, capacity: FloatArray, muscles: MuscleSet = PAPER_LEG
             u[f] = np.where(neg, np.maximum(tau, 0.0) / cf, u[f])
             u[e] = np.where(neg, np.maximum(-tau, 0.0) / ce, u[e])
     return np.asarray(np.clip(u, 0.0, 1.0))
-
-
-@lru_cache(maxsize=8)
-def single_joint_pairs(muscles: MuscleSet) -> tuple[tuple[int, int], ...] | None:
-    """Per joint, the ``(flexor, extensor)`` data indices of the muscles that span that joint alone, when there is
-    exactly one of each on every joint (the six-muscle leg's four equivalent muscles); None otherwise."""
-    out = []
-    for joint in muscles.joints:
-        alone = [(i, m.moment_arm(joint)) for i, m in enumerate(muscles.muscles) if m.joints == (joint,)]
-        flex = [i for i, a in alone if a > 0]
-        ext = [i for i, a in alone if a < 0]
-        if len(flex) != 1 or len(ext) != 1:
-            return None
-        out.append((flex[0], ext[0]))
-    return tuple(out)
 
 
 @lru_cache(maxsize=8)

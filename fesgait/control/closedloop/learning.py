@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fesgait.control.closedloop._feedback_phase import PhaseWeights, phase_weights
-from fesgait.control.closedloop.feedback import FeedbackDesign, FeedbackPolicy, single_joint_pairs
+from fesgait.control.closedloop.feedback import FeedbackDesign, FeedbackPolicy
 from fesgait.control.closedloop.policy import FloatArray, Measurement
 
 #: Learning gain [N m per deg of angle error].
@@ -106,12 +106,12 @@ class LearningPolicy(FeedbackPolicy):
 
     def _levels_of(self, corr: FloatArray) -> FloatArray:
         """``(B, n_bins, c)`` levels of net joint torque corrections ``(B, n_bins, 2)``: each joint's to its
-        flexor/extensor pair; in a set without pairs, to its single-joint pair (:func:`single_joint_pairs`; a set
-        without those learns no correction)."""
+        flexor/extensor pair; in a set without pairs, to its single-joint pair
+        (:meth:`~fesgait.model.muscleset.MuscleSet.single_joint_pairs`; a set without those learns no correction)."""
         cap = np.maximum(self.design.capacity_nm, 1e-9)  # (n_bins, c)
         muscles = self.design.muscles
         out = np.zeros((*corr.shape[:2], muscles.n))
-        for j, (f, e) in enumerate(muscles.pairs() or single_joint_pairs(muscles) or ()):
+        for j, (f, e) in enumerate(muscles.pairs() or muscles.single_joint_pairs() or ()):
             out[..., f] = np.maximum(corr[..., j], 0.0) / cap[None, :, f]
             out[..., e] = np.maximum(-corr[..., j], 0.0) / cap[None, :, e]
         return out
