@@ -32,21 +32,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.dp_walks import CSU, csu_walk, dp_problem, leg_params, shipped_walk
 from benchmarks.ipopt_reference import solve_stride
 from fesgait.analysis.tracking_errors import mean_angle_errors
 from fesgait.config.settings import load_settings
-from fesgait.config.subject import load_subject
 from fesgait.control.dp.nominal import desired_states, inverse_dynamics_inputs
-from fesgait.control.dp.problem import DPOptions, DPProblem, trajectory_cost
-from fesgait.control.loop import ControllerSettings, TrackingProblem, initial_state
+from fesgait.control.dp.problem import trajectory_cost
+from fesgait.control.loop import ControllerSettings, TrackingProblem
 from fesgait.control.methods import run_controller
-from fesgait.io.marker_table import read_marker_table
-from fesgait.io.trajectory_csv import read_trajectory_csv
 from fesgait.signals.batch import build_tracking_problem
-from fesgait.signals.prepare import prepare_trajectory
-
-CSU = ROOT.parent / "shared" / "data" / "real" / "csuhmc-treadmill-2d" / "rawdata.txt"
-SHIPPED = ROOT / "trajectories" / "treadmill-230.csv"
 
 
 def timed(params: object, prob: TrackingProblem, method: str, repeats: int) -> tuple[object, float]:
@@ -64,14 +58,16 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="timed runs per case (median reported)")
     args = ap.parse_args()
     settings = load_settings()
-    recordings = [("CSU trial", read_marker_table(CSU)), ("shipped 230", read_trajectory_csv(SHIPPED))]
+    csu = csu_walk(settings)
+    if csu is None:
+        sys.exit(f"bench_dp.py needs the CSU treadmill trial: {CSU} does not exist")
+    walks = [("CSU trial", csu), ("shipped 230", shipped_walk(settings))]
     print(f"{'trajectory':<12} {'subject':<12} {'force at':<9} {'exact knee/hip':>16} {'dp knee/hip':>18} "
           f"{'ratio':>13} {'ms/stride exact/dp':>19} {'IPOPT s/stride':>15} {'dp/IPOPT time':>13} "
           f"{'J dp/IPOPT':>11}  IPOPT status")
-    for label, rec in recordings:
-        prep = prepare_trajectory(rec, settings)
+    for label, prep in walks:
         for subject in ("able-bodied", "sci-t10"):
-            params = load_subject(ROOT / "subjects" / f"{subject}.yaml").to_leg_params()
+            params = leg_params(subject)
             for grf in ("shank-end", "cop"):
                 prob = build_tracking_problem(prep, prep.strides, params, grf)
                 exact, t_exact = timed(params, prob, "exact", args.repeats)
@@ -79,8 +75,7 @@ def main() -> None:
                 ek, eh = mean_angle_errors(prob, exact)  # type: ignore[arg-type]
                 dk, dh = mean_angle_errors(prob, dp)  # type: ignore[arg-type]
                 n = prob.n_batch
-                x0 = np.stack(initial_state(prob.z1, prob.z3, prob.step_s))
-                dpp = DPProblem.build(params, prob, np.ones((4, n)), (180 / np.pi) ** 2, DPOptions(), x0)  # type: ignore[arg-type]
+                dpp = dp_problem(params, prob)
                 j_dp = trajectory_cost(dpp, dp.states, dp.activation)  # type: ignore[attr-defined]
                 x_des = desired_states(prob)
                 u_id = inverse_dynamics_inputs(dpp, x_des)

@@ -37,21 +37,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.dp_walks import csu_walk, dp_problem, leg_params, shipped_walk
 from fesgait.analysis.tracking_errors import mean_angle_errors
 from fesgait.config.settings import load_settings
-from fesgait.config.subject import load_subject
 from fesgait.control.dp import DPOptions, track_dp
-from fesgait.control.dp.problem import DPProblem, trajectory_cost
-from fesgait.control.loop import ControllerSettings, TrackingProblem, TrackingResult, initial_state
-from fesgait.io.marker_table import read_marker_table
-from fesgait.io.trajectory_csv import read_trajectory_csv
+from fesgait.control.dp.problem import trajectory_cost
+from fesgait.control.loop import ControllerSettings, TrackingProblem, TrackingResult
 from fesgait.model.params import LegParams
 from fesgait.signals.batch import build_tracking_problem
-from fesgait.signals.prepare import prepare_trajectory
 
-CSU = ROOT.parent / "shared" / "data" / "real" / "csuhmc-treadmill-2d" / "rawdata.txt"
-SHIPPED = ROOT / "trajectories" / "treadmill-230.csv"
-SUBJECTS = ROOT / "subjects"
 #: A mean activation above this counts as the muscle working [-].
 WORKING = 0.05
 #: Points of the gait cycle the strides are resampled on.
@@ -75,10 +69,7 @@ def run(params: LegParams, prob: TrackingProblem, options: DPOptions, repeats: i
 
 def cost(params: LegParams, prob: TrackingProblem, result: TrackingResult) -> np.ndarray:
     """J (A5) per stride with the set's own weights (lambda 1)."""
-    x0 = np.stack(initial_state(prob.z1, prob.z3, prob.step_s))
-    lam = params.muscles.weights(1.0, 1.0, prob.n_batch)
-    dp = DPProblem.build(params, prob, lam, (180 / np.pi) ** 2, DPOptions(), x0)
-    return np.asarray(trajectory_cost(dp, result.states, np.nan_to_num(result.activation)))
+    return np.asarray(trajectory_cost(dp_problem(params, prob), result.states, np.nan_to_num(result.activation)))
 
 
 def squared_activation_s(prob: TrackingProblem, result: TrackingResult) -> np.ndarray:
@@ -112,19 +103,16 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1, help="timed runs per case (median reported)")
     args = ap.parse_args()
     settings = load_settings()
-    walks = []
-    shipped = prepare_trajectory(read_trajectory_csv(SHIPPED), settings)
-    walks.append((f"shipped ({args.strides})", shipped, shipped.strides[:args.strides]))
-    if CSU.exists():
-        csu = prepare_trajectory(read_marker_table(CSU), settings)
+    shipped = shipped_walk(settings)
+    walks = [(f"shipped ({args.strides})", shipped, shipped.strides[:args.strides])]
+    if (csu := csu_walk(settings)) is not None:
         walks.append((f"CSU ({len(csu.strides)})", csu, csu.strides))
     print("| walk | subject | leg | knee / hip error [deg] | J per stride | sum u^2 h per stride [s] | "
           "ms per stride (iterations): general / net-torque path | hamstrings | rectus femoris |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for label, prep, strides in walks:
         for subject in ("able-bodied", "sci-t10"):
-            four = load_subject(SUBJECTS / f"{subject}.yaml").to_leg_params()
-            six = load_subject(SUBJECTS / f"six-muscle-{subject}.yaml").to_leg_params()
+            four, six = leg_params(subject), leg_params(f"six-muscle-{subject}")
             prob = build_tracking_problem(prep, strides, four, "cop")
             n = prob.n_batch
             r4g, t4g, i4g = run(four, prob, DPOptions(net_torque_path=False), args.repeats)
