@@ -1,13 +1,14 @@
 """``subject fit`` of the six-muscle leg from tables made of a known subject: how well the rows with both joint
 angles give the biarticular muscles back.
 
-The known subject is ``subjects/six-muscle-sci-t10.yaml`` with each muscle's ``c_i0..c_i2`` scaled by
-:data:`SCALE` and the hamstrings' and rectus femoris's ``c_i3`` by :data:`VELOCITY_SCALE`.  The isometric table
-has rows of every muscle at knee 10-70 deg and hip -10-30 deg, the isokinetic one at knee 20 and 50 deg, hip 0 and
-20 deg and -120..120 deg/s, relaxed and stimulated (Gaussian noise ``--noise`` N m, seed ``--seed``; postures where
-a muscle cannot pull are left out).  The template is the unscaled subject.  Printed per muscle: the scale of its
-isometric capacity the fit finds (median over the measured postures of fitted over template capacity) against the
-one the table was made with, and the fitted ``c_i3`` against the known, with each parameter's status.
+The tables are :mod:`fesgait.synth.two_angle_tables`'s: the known subject is ``subjects/six-muscle-sci-t10.yaml``
+with each muscle's ``c_i0..c_i2`` scaled by ``SCALE`` and the hamstrings' and rectus femoris's ``c_i3`` by
+``VELOCITY_SCALE``.  The isometric table has rows of every muscle at knee 10-70 deg and hip -10-30 deg, the
+isokinetic one at knee 20 and 50 deg, hip 0 and 20 deg and -120..120 deg/s, relaxed and stimulated (Gaussian noise
+``--noise`` N m, seed ``--seed``; postures where a muscle cannot pull are left out).  The template is the unscaled
+subject.  Printed per muscle: the scale of its isometric capacity the fit finds (median over the measured postures of
+fitted over template capacity) against the one the table was made with, and the fitted ``c_i3`` against the known,
+with each parameter's status.
 
 Usage: python benchmarks/six_muscle_fit.py [--noise 0.2] [--seed 1] [--work DIR]
 """
@@ -26,21 +27,15 @@ import numpy as np
 from fesgait.config.subject import load_subject
 from fesgait.model.muscles import muscle_capacities
 from fesgait.model.muscleset import SIX_MUSCLE_LEG
+from fesgait.synth.two_angle_tables import ISOKINETIC, ISOMETRIC, SCALE, known_coefficients, two_angle_table
 
 ROOT = Path(__file__).resolve().parents[1]
 SIX = ROOT / "subjects" / "six-muscle-sci-t10.yaml"
-SCALE = np.array([0.8, 1.1, 0.9, 1.2, 0.7, 1.3])
-VELOCITY_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.5, 0.6])
-ISOMETRIC = [(k, h, 0.0) for k in (10.0, 30.0, 50.0, 70.0) for h in (-10.0, 10.0, 30.0)]
-ISOKINETIC = [(k, h, v) for k in (20.0, 50.0) for h in (0.0, 20.0) for v in (-120.0, -60.0, 60.0, 120.0)]
 
 
 def known_c() -> np.ndarray:
     """``(6, 5)`` coefficients of the known subject."""
-    c = load_subject(SIX).to_leg_params().c.copy()
-    c[:, :3] *= SCALE[:, None]
-    c[:, 3] *= VELOCITY_SCALE
-    return c
+    return known_coefficients(load_subject(SIX).to_leg_params().c)
 
 
 def capacity(c: np.ndarray, m: int, knee_deg: np.ndarray, hip_deg: np.ndarray) -> np.ndarray:
@@ -52,23 +47,7 @@ def capacity(c: np.ndarray, m: int, knee_deg: np.ndarray, hip_deg: np.ndarray) -
 def write_table(path: Path, postures: list[tuple[float, float, float]], levels: tuple[float, ...], noise_n_m: float,
                 rng: np.random.Generator) -> None:
     """Rows of every muscle of the known subject at ``postures`` (knee, hip [deg], velocity [deg/s])."""
-    c = known_c()
-    moving = any(v for _, _, v in postures)
-    lines = ["muscle,knee_angle_deg,hip_angle_deg," + ("velocity_deg_s," if moving else "") + "activation,torque_n_m"]
-    for m, muscle in enumerate(SIX_MUSCLE_LEG.muscles):
-        for knee, hip, vel in postures:
-            w = np.deg2rad(vel)
-            kw, hw = (w, 0.0) if muscle.drives == "knee" else (0.0, w)
-            cap = float(muscle_capacities(c, np.array(np.deg2rad(knee)), np.array(kw), np.array(np.deg2rad(hip)),
-                                          np.array(hw), SIX_MUSCLE_LEG)[m])
-            if cap <= 0.0:
-                continue
-            relaxed = (2.0 + 0.05 * knee - 0.03 * hip + 0.01 * vel if muscle.drives == "knee"
-                       else -1.0 + 0.04 * hip + 0.01 * knee - 0.005 * vel)
-            for a in levels:
-                tau = a * cap + muscle.sign * relaxed + rng.normal(0.0, noise_n_m)
-                lines.append(f"{muscle.name},{knee:g},{hip:g}," + (f"{vel:g}," if moving else "") + f"{a:g},{tau:.4f}")
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text(two_angle_table(known_c(), postures, levels, noise_n_m, rng))
 
 
 def main() -> int:

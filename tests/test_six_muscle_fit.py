@@ -1,6 +1,7 @@
 """``subject fit`` of the six-muscle leg: isometric and isokinetic rows carry both joint angles, the torque a row
 measures is the stimulated muscle's |r_d| F of both angles (fesgait.model.biarticular) plus the relaxed torque,
-and tables made here from a known six-muscle subject give its parameters back; then the fitted subject walks."""
+and tables made from a known six-muscle subject (fesgait.synth.two_angle_tables) give its parameters back; then the
+fitted subject walks."""
 
 from __future__ import annotations
 
@@ -18,57 +19,23 @@ from fesgait.config.subject import load_subject
 from fesgait.errors import ExitCode
 from fesgait.model.muscles import muscle_capacities
 from fesgait.model.muscleset import SIX_MUSCLE_LEG
+from fesgait.synth.two_angle_tables import ISOKINETIC, ISOMETRIC, SCALE, known_coefficients, two_angle_table
 
 runner = CliRunner()
 SIX = SUBJECTS / "six-muscle-sci-t10.yaml"
-#: The known subject: the template's c_i0..c_i2 of each muscle times these (a weaker knee flexor and hamstrings, a
-#: stronger rectus femoris...), and c_i3 of the hamstrings and the rectus femoris times 1.5 and 0.6.
-SCALE = np.array([0.8, 1.1, 0.9, 1.2, 0.7, 1.3])
-VELOCITY_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.5, 0.6])
 NOISE_N_M = 0.2
 
 
 def _known_c() -> np.ndarray:
-    c = load_subject(SIX).to_leg_params().c.copy()
-    c[:, :3] *= SCALE[:, None]
-    c[:, 3] *= VELOCITY_SCALE
-    return c
-
-
-def _relaxed(drives: str, knee_deg: float, hip_deg: float, vel_deg_s: float) -> float:
-    """An arbitrary relaxed torque per posture, in the joint's flexion direction [N m] (the fit eliminates it)."""
-    if drives == "knee":
-        return 2.0 + 0.05 * knee_deg - 0.03 * hip_deg + 0.01 * vel_deg_s
-    return -1.0 + 0.04 * hip_deg + 0.01 * knee_deg - 0.005 * vel_deg_s
+    return known_coefficients(load_subject(SIX).to_leg_params().c)
 
 
 def _table(path: Path, postures: list[tuple[float, float, float]], levels: tuple[float, ...], seed: int) -> int:
-    """Rows of every muscle at the postures ``(knee_deg, hip_deg, velocity_deg_s)`` of the known subject, with
-    Gaussian noise; postures where the muscle cannot pull (eqs. 4-7 clipped at 0) are left out.  Returns the rows."""
-    rng = np.random.default_rng(seed)
-    c, muscles = _known_c(), SIX_MUSCLE_LEG
-    isokinetic = any(v != 0.0 for _, _, v in postures)
-    lines = ["muscle,knee_angle_deg,hip_angle_deg," + ("velocity_deg_s," if isokinetic else "")
-             + "activation,torque_n_m"]
-    for m, muscle in enumerate(muscles.muscles):
-        for knee, hip, vel in postures:
-            w = np.deg2rad(vel)
-            knee_w, hip_w = (w, 0.0) if muscle.drives == "knee" else (0.0, w)
-            cap = float(muscle_capacities(c, np.array(np.deg2rad(knee)), np.array(knee_w), np.array(np.deg2rad(hip)),
-                                          np.array(hip_w), muscles)[m])
-            if cap <= 0.0:
-                continue
-            b = _relaxed(muscle.drives, knee, hip, vel)
-            for a in levels:
-                tau = a * cap + muscle.sign * b + rng.normal(0.0, NOISE_N_M)
-                lines.append(f"{muscle.name},{knee:g},{hip:g}," + (f"{vel:g}," if isokinetic else "")
-                             + f"{a:g},{tau:.4f}")
-    path.write_text("\n".join(lines) + "\n")
-    return len(lines) - 1
-
-
-ISOMETRIC = [(k, h, 0.0) for k in (10.0, 30.0, 50.0, 70.0) for h in (-10.0, 10.0, 30.0)]
-ISOKINETIC = [(k, h, v) for k in (20.0, 50.0) for h in (0.0, 20.0) for v in (-120.0, -60.0, 60.0, 120.0)]
+    """A table of the known subject (:func:`fesgait.synth.two_angle_tables.two_angle_table`) written to ``path``
+    with noise of seed ``seed``; returns its rows."""
+    text = two_angle_table(_known_c(), postures, levels, NOISE_N_M, np.random.default_rng(seed))
+    path.write_text(text)
+    return len(text.splitlines()) - 1
 
 
 def _capacity(c: np.ndarray, m: int, postures: list[tuple[float, float, float]]) -> np.ndarray:
