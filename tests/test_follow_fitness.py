@@ -4,7 +4,8 @@ estimate against the plant's own fitness, what it buys in a fatigue session, and
 from __future__ import annotations
 
 import json
-from dataclasses import replace
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,7 @@ from fesgait.control.closedloop.plant import DEFAULT_ACTIVATION, run_closed_loop
 from fesgait.control.closedloop.policy import Measurement
 from fesgait.control.closedloop.sensors import SensorModel
 from fesgait.control.closedloop.stimulator import Stimulator
+from fesgait.control.loop import TrackingProblem, TrackingResult
 from fesgait.control.methods import run_controller
 from fesgait.errors import ExitCode
 from fesgait.jobs import load_inputs
@@ -30,6 +32,7 @@ from fesgait.replay.closedloop import previous_strides_s, stance_mask, verdicts
 from fesgait.replay.closedloop_runs import run_fatigue_session
 from fesgait.replay.controller_file import controller_schema
 from fesgait.signals.batch import build_tracking_problem
+from fesgait.signals.prepare import PreparedTrajectory
 from fesgait.simulation import controller_settings
 
 runner = CliRunner()
@@ -95,18 +98,47 @@ def test_the_levels_sent_are_the_fresh_levels_over_the_estimated_fitness() -> No
     assert np.all(out[-1].ravel() <= est.fitness.ravel() + 1e-12)
 
 
-def _session(sci_strides, n_strides: int, follow: bool) -> int:
+@dataclass(frozen=True)
+class Designed:
+    """The first strides of the SCI T10 walk, their fresh-muscle optimum and the feedback controller designed from
+    it (40 ms delay and frames, the stimulator's ramps)."""
+
+    prep: PreparedTrajectory
+    problem: TrackingProblem
+    result: TrackingResult
+    stim: Stimulator
+    design: feedback.FeedbackDesign
+
+
+@pytest.fixture(scope="module")
+def designed(sci_strides) -> Callable[[int], Designed]:
+    """:class:`Designed` of the first ``n_strides`` strides (made once per count)."""
+    settings, prep0, params = sci_strides
+    subject = load_inputs(SCI, SHIPPED_TRAJECTORY, settings).subject
+    made: dict[int, Designed] = {}
+
+    def make(n_strides: int) -> Designed:
+        if n_strides not in made:
+            prep = replace(prep0, strides=prep0.strides[:n_strides])
+            problem = build_tracking_problem(prep, prep.strides, params, "cop", settings.solver.floor_y_m)
+            result = run_controller(params, problem, controller_settings(settings, subject))
+            stim = Stimulator()
+            design = feedback.design(problem, result, params, delay_ms=40.0, frame_ms=40.0,
+                                     activation=DEFAULT_ACTIVATION, ramp_rise_per_s=stim.rise_per_s,
+                                     ramp_fall_per_s=stim.fall_per_s)
+            made[n_strides] = Designed(prep, problem, result, stim, design)
+        return made[n_strides]
+
+    return make
+
+
+def _session(sci_strides, designed: Callable[[int], Designed], n_strides: int, follow: bool) -> int:
     """Strides on track in a closed-loop SCI T10 session whose muscles start it tired (fitness 0.7 at a floor of
     0.7, so the fitness stays at 0.7 while stimulated): feedback at 40 ms delay and frames, the stimulator's ramps,
     designed from the fresh-muscle optimum of the same strides; with or without following the fitness."""
-    settings, prep0, params = sci_strides
-    prep = replace(prep0, strides=prep0.strides[:n_strides])
-    problem = build_tracking_problem(prep, prep.strides, params, "cop", settings.solver.floor_y_m)
-    result = run_controller(params, problem, controller_settings(settings, load_inputs(
-        SCI, SHIPPED_TRAJECTORY, settings).subject))
-    stim = Stimulator()
-    design = feedback.design(problem, result, params, delay_ms=40.0, frame_ms=40.0, activation=DEFAULT_ACTIVATION,
-                             ramp_rise_per_s=stim.rise_per_s, ramp_fall_per_s=stim.fall_per_s)
+    settings, _, params = sci_strides
+    d = designed(n_strides)
+    prep, problem, result, stim, design = d.prep, d.problem, d.result, d.stim, d.design
     tired = replace(PARALYSED, min_fitness=np.full(4, 0.7))
     if follow:
         design = replace(design, follow_fitness=FitnessModel(tired, 0.7))
@@ -119,12 +151,12 @@ def _session(sci_strides, n_strides: int, follow: bool) -> int:
     return int(verdicts(params, problem, runs.result, settings).within(15.0).sum())
 
 
-def test_following_the_fitness_holds_more_strides_of_a_tired_session(sci_strides) -> None:
+def test_following_the_fitness_holds_more_strides_of_a_tired_session(sci_strides, designed) -> None:
     """Measured: 0 of 20 strides on track without following, 6 with it.  Without the scaling both runs would be
     the same; inverted (levels times the fitness) the muscles would give 0.49 of the fresh torque instead of
     0.7, fewer strides than without."""
-    without = _session(sci_strides, 20, follow=False)
-    with_following = _session(sci_strides, 20, follow=True)
+    without = _session(sci_strides, designed, 20, follow=False)
+    with_following = _session(sci_strides, designed, 20, follow=True)
     assert with_following >= without + 3, (without, with_following)
 
 
@@ -231,20 +263,15 @@ def test_a_replay_on_other_fatigue_parameters_warns(made: dict[str, Path], tmp_p
     assert any("follow_fitness" in w for w in mismatch)
 
 
-def test_a_restarted_session_hands_on_the_estimate_where_each_stride_ended(sci_strides) -> None:
+def test_a_restarted_session_hands_on_the_estimate_where_each_stride_ended(sci_strides, designed) -> None:
     """Restarted strides, each its own run: the estimate handed to the next stride is the policy's at the stride's
     last sample, not after the last frame, which runs up to a frame past it.  Measured: within 0.0017-0.009 of the
     plant's fitness over strides 2-6 (the estimate starts each stride from the design's activation, the plant from
     the optimum's), against 0.005-0.024 when the last frame's estimate was handed on; T_fat 5 s, so that the
     fitness falls by more than 0.1 in six strides."""
-    settings, prep0, params = sci_strides
-    prep = replace(prep0, strides=prep0.strides[:6])
-    problem = build_tracking_problem(prep, prep.strides, params, "cop", settings.solver.floor_y_m)
-    result = run_controller(params, problem, controller_settings(settings, load_inputs(
-        SCI, SHIPPED_TRAJECTORY, settings).subject))
-    stim = Stimulator()
-    design = feedback.design(problem, result, params, delay_ms=40.0, frame_ms=40.0, activation=DEFAULT_ACTIVATION,
-                             ramp_rise_per_s=stim.rise_per_s, ramp_fall_per_s=stim.fall_per_s)
+    settings, _, params = sci_strides
+    d = designed(6)
+    prep, problem, result, stim, design = d.prep, d.problem, d.result, d.stim, d.design
     fast = replace(PARALYSED, fatigue_time_constant_s=np.full(4, 5.0))
     design = replace(design, follow_fitness=FitnessModel(fast, 1.0))
     made: list[feedback.FeedbackPolicy] = []
