@@ -114,11 +114,27 @@ class WalkerBody:
 
     def header_line(self) -> str:
         """The header line (without the leading ``# ``)."""
-        def num(x: float | None, digits: int) -> str:
-            return "unknown" if x is None else f"{x:.{digits}f}"
+        return (f"{BODY_HEADER_PREFIX} mass_kg {_figure_text(self.mass_kg, 2)}, "
+                f"leg_length_m {_figure_text(self.leg_length_m, 4)} (hip to sole); {self.source}")
 
-        return (f"{BODY_HEADER_PREFIX} mass_kg {num(self.mass_kg, 2)}, leg_length_m {num(self.leg_length_m, 4)} "
-                f"(hip to sole); {self.source}")
+
+def _figure_text(value: float | None, digits: int) -> str:
+    """A header line's figure: ``value`` with ``digits`` decimals, or ``unknown`` for None."""
+    return "unknown" if value is None else f"{value:.{digits}f}"
+
+
+def _figure_value(line: str, text: str) -> float | None:
+    """The figure ``text`` of header line ``line``: None for ``unknown``, else a positive finite number (ValueError
+    naming the line otherwise)."""
+    if text == "unknown":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"header line {line!r}: {text!r} is not a positive number or 'unknown'")
+    return value
 
 
 def walker_body(header: list[str]) -> WalkerBody | None:
@@ -140,20 +156,8 @@ def walker_body(header: list[str]) -> WalkerBody | None:
         if m is None:
             raise ValueError(f"header line {line!r} is not 'walker body: mass_kg M, leg_length_m L (hip to sole); "
                              "source'")
-        values: list[float | None] = []
-        for key in ("mass", "leg"):
-            text = m.group(key)
-            if text == "unknown":
-                values.append(None)
-                continue
-            try:
-                value = float(text)
-            except ValueError:
-                value = float("nan")
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"header line {line!r}: {text!r} is not a positive number or 'unknown'")
-            values.append(value)
-        return WalkerBody(values[0], values[1], m.group("source") or "no source given")
+        mass_kg, leg_length_m = (_figure_value(line, m.group(key)) for key in ("mass", "leg"))
+        return WalkerBody(mass_kg, leg_length_m, m.group("source") or "no source given")
     return None
 
 
@@ -173,8 +177,7 @@ class WalkSpeed:
 
     def header_line(self) -> str:
         """The header line (without the leading ``# ``)."""
-        shown = "unknown" if self.speed_m_s is None else f"{self.speed_m_s:.4f}"
-        return f"{SPEED_HEADER_PREFIX} {shown} m/s; {self.source}"
+        return f"{SPEED_HEADER_PREFIX} {_figure_text(self.speed_m_s, 4)} m/s; {self.source}"
 
 
 def walk_speed(header: list[str]) -> WalkSpeed | None:
@@ -192,14 +195,5 @@ def walk_speed(header: list[str]) -> WalkSpeed | None:
         m = _SPEED_LINE.match(line)
         if m is None:
             raise ValueError(f"header line {line!r} is not 'walk speed: V m/s; source'")
-        text = m.group("speed")
-        if text == "unknown":
-            return WalkSpeed(None, m.group("source") or "no source given")
-        try:
-            value = float(text)
-        except ValueError:
-            value = float("nan")
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"header line {line!r}: {text!r} is not a positive number or 'unknown'")
-        return WalkSpeed(value, m.group("source") or "no source given")
+        return WalkSpeed(_figure_value(line, m.group("speed")), m.group("source") or "no source given")
     return None
