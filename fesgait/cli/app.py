@@ -37,7 +37,8 @@ class _Commands(LazyGroup):
 app = typer.Typer(
     name="fesgait",
     cls=_Commands,
-    help="Subject-specific four-channel FES activation patterns for walking (Popovic et al. 1999 model).",
+    help="Subject-specific FES activation patterns for walking, one channel per muscle of the subject's set "
+         "(Popovic et al. 1999 model).",
     no_args_is_help=True,
     add_completion=True,  # --install-completion / --show-completion for bash, zsh, fish and PowerShell
     pretty_exceptions_enable=False,
@@ -55,7 +56,8 @@ def _version(value: bool) -> None:
 @app.callback()
 def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                        help="Print the version and exit.")) -> None:
-    """fesgait: activations of four equivalent muscles that make a subject's leg track a walking trajectory."""
+    """fesgait: the activation of each muscle of a subject's set (the paper's four equivalent muscles, or six) that
+    makes the leg track a walking trajectory."""
 
 
 def main() -> None:

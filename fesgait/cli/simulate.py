@@ -77,7 +77,8 @@ def simulate(
         None, "--spread", help="YAML 'selector: sd' lines (e.g. 'c_2j: 15%', 'd_12: 0.1') overriding the "
                                "identification section for those parameters."),
 ) -> None:
-    """Compute the four activations (knee and hip, flexor and extensor) that track TRAJECTORY for SUBJECT."""
+    """Compute the activation of each muscle of SUBJECT's set (the paper's four: knee and hip, flexor and extensor)
+    that tracks TRAJECTORY."""
     from fesgait.cli.tables import feasibility_lines, stride_table, summary_table, trial_table, uncertainty_lines
     from fesgait.config.settings import load_settings
     from fesgait.errors import InputError

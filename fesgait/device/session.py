@@ -1,4 +1,4 @@
-"""A stimulation session: what a host sends a stimulator over one stride, frame by frame, for four channels.
+"""A stimulation session: what a host sends a stimulator over one stride, frame by frame, for each channel.
 
 A stride starts at a trigger (heel strike).  It is cut into frames of ``frame_ms`` from the trigger; the last one
 ends at the mean stride time.  In each frame every channel holds one level [0-1] and one pulse width [us]; the

@@ -105,8 +105,9 @@ def session_cycle_figure(parts: list[tuple[str, PatternSet]], threshold: float) 
 def cycle_figure(p: PatternSet, threshold: float) -> Figure:
     """Stride-normalised mean +- sd activation of each channel over 0-100 % of the gait cycle.
 
-    All four panels share one activation scale, so that a taller curve means a stronger activation whichever
-    channel it is; with one stride there is no spread, and the figure says so instead of drawing a zero band.
+    All panels (one per channel) share one activation scale, so that a taller curve means a stronger activation
+    whichever channel it is; with one stride there is no spread, and the figure says so instead of drawing a zero
+    band.
     """
     from matplotlib.figure import Figure
 
@@ -182,7 +183,7 @@ def comparison_figure(sets: list[PatternSet], labels: list[str]) -> Figure:
 
     With up to :data:`MAX_LINE_VARIATIONS` variations, per channel one line each (the baseline thick, black); with
     more, per channel a heat map: one row per variation, the change of its mean activation from the baseline's
-    over the gait cycle [activation, -1 to 1], on one diverging colour scale shared by all four channels.
+    over the gait cycle [activation, -1 to 1], on one diverging colour scale shared by all channels.
     """
     from matplotlib.figure import Figure
 

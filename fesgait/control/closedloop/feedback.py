@@ -30,13 +30,14 @@ What the stimulator runs, every frame of ``F`` samples (``F h = frame_ms``), for
 * The phase clock restarts at each detected heel strike; at each detected toe-off it is re-anchored to the mean
   toe-off phase of the design strides, so that it drifts only over swing (on the shipped walk, able-bodied,
   40 ms: 100 % instead of 99.6 % on track, 91.6 % instead of 90.0 % with a +-20 % strength mismatch).
-* ``K(p)`` is the gain of a periodic LQR on the whole stride at the frame rate: the state is the leg plus the four
-  activations (eight rows), the input is held over the frame, the model is the project's discrete model
-  (:func:`fesgait.control.discrete_model.jacobians`, explicit Euler with activation dynamics) linearised along
-  every stride's optimum and averaged over the strides by gait phase, so that there is one schedule for every
-  stride.  The cost per frame is ``h sum_{i<F} (q_a (dphi_K^2 + dphi_H^2) + q_r (dphi_K'^2 + dphi_H'^2)) +
-  F h r |du|^2`` with the angles in degrees (with ``q_a = 1 / deg^2``, ``q_r = 0`` and ``r = 1`` it would be the
-  optimum's own cost (A5) with lambda = 1).  The defaults are much softer, ``q_a = 0.003 / deg^2``,
+* ``K(p)`` is the gain of a periodic LQR on the whole stride at the frame rate: the state is the leg plus each
+  channel's activation (4 + c rows, eight for the paper's leg), the input is held over the frame, the model is the
+  project's discrete model (:func:`fesgait.control.discrete_model.jacobians`, explicit Euler with activation
+  dynamics) linearised along every stride's optimum and averaged over the strides by gait phase, so that there is
+  one schedule for every stride.  The cost per frame is
+  ``h sum_{i<F} (q_a (dphi_K^2 + dphi_H^2) + q_r (dphi_K'^2 + dphi_H'^2)) + F h r |du|^2`` with the angles in
+  degrees (with ``q_a = 1 / deg^2``, ``q_r = 0`` and ``r = 1`` it would be the optimum's own cost (A5) with
+  lambda = 1).  The defaults are much softer, ``q_a = 0.003 / deg^2``,
   ``q_r = 1e-4 / (deg/s)^2``, ``r = 1``: close to the least-effort law that still stabilises stance.  The schedule
   is one for all strides and the predictor's model is their phase mean; stiffer gains amplify the differences
   (shipped walk, able-bodied, 230 strides, observer off, on track at 40 ms / with 1 deg sensor noise / at 80 ms:

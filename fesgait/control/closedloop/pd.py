@@ -1,7 +1,7 @@
 """Design ``pd``: joint-angle PD on the mean pattern, indexed by the gait phase (the baseline of issue 19).
 
 The design is a *gain schedule* over ``n_phase_bins`` equal bins of the gait cycle: per bin the feedforward
-levels of the four channels (the mean optimal pattern of all strides of a result, on each stride's normalised
+levels of each channel (the mean optimal pattern of all strides of a result, on each stride's normalised
 cycle), the reference of each sensor signal (the mean desired knee and hip angle and rate) and the gain of each
 channel on each signal::
 
