@@ -92,7 +92,9 @@ def test_strides_off_the_plates_are_flagged(imported: dict) -> None:
 def test_the_plate_stance_has_ground_on_foot_signs(imported: dict) -> None:
     rec = read_trajectory_csv(imported["walking5", "right"])
     hs = np.flatnonzero(rec.heel_strike)
-    assert rec.time_s[hs].tolist() == pytest.approx([2.372, 3.342])  # plate onset, then a heel strike from markers
+    # The plate's onset (2.374 s), then the markers' heel strike (3.340 s) moved by the 22 ms the markers lead the
+    # plate on the plate's stance, each on the 10 ms grid.
+    assert rec.time_s[hs].tolist() == pytest.approx([2.372, 3.362])
     loaded = np.flatnonzero(rec.grf_y_n > 100)
     first, second = loaded[: loaded.size // 2], loaded[loaded.size // 2:]
     # Braking then propulsion along the walking direction (-X of the lab), measured -165 N and +135 N peaks.

@@ -226,7 +226,8 @@ def import_trajectory(
         recording, trial_notes = join_trials([t[0] for t in trials], [str(g[0]) for g in groups])
         notes = [*trial_notes, *(f"trial {k}: {n}" for k, t in enumerate(trials, start=1) for n in t[0].notes)]
         axes = "; ".join(f"trial {k}: {t[0].axes}" for k, t in enumerate(trials, start=1))
-        result = ImportResult(recording, result.format, result.side, axes, notes)
+        result = ImportResult(recording, result.format, result.side, axes, notes,
+                              [src for t in trials for src in t[0].event_sources])
         files = [f for t in trials for f in t[1]]
         texts = sorted({t[2] for t in trials})
         mapping_text = texts[0] if len(texts) == 1 else "; ".join(texts)
@@ -235,6 +236,9 @@ def import_trajectory(
     write_trajectory_csv(output, result.recording, header_lines(result, files, mapping_text, extra))
     rec = result.recording
     strikes = "" if rec.heel_strike is None else f", {int(rec.heel_strike.sum())} heel strikes"
+    if result.event_sources:
+        from fesgait.importing.gait_events import count_sources
+        strikes += f" ({count_sources(result.event_sources)})"
     count = f", {len(trials)} trials" if len(trials) > 1 else ""
     console.print(f"wrote {output}: {rec.n_samples} samples, {rec.time_s[0]:.2f}-{rec.time_s[-1]:.2f} s"
                   f"{strikes}{count} ({result.side} leg, {result.format})")

@@ -3,12 +3,16 @@
 Steps (``docs/import.md``): resolve the mapping's landmarks (joint centres, else marker midpoints); find the
 vertical and the walking direction; cut the record to the span where the leg's kinematics exist and bring it
 onto an even grid of ``step_s``; project onto the sagittal plane and compute the trunk, hip and knee angles;
-find both feet's gait events from the markers; decide which stances a force plate saw completely and write the
-force there, zero in swing and missing elsewhere.  The hip position is the hip joint centre's; ``simulate``
+find both feet's gait events from the markers; decide which stances a force plate saw completely; take those
+stances' events from the plate and move every other event by the offset between the plate and the markers measured
+on the trial's plate stances, so that all events lie on one time line (the plate's); write the force on the plate
+stances, zero in swing and missing elsewhere.  The hip position is the hip joint centre's; ``simulate``
 derives the hip acceleration from it after filtering.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -17,7 +21,7 @@ from fesgait.errors import InputError
 from fesgait.importing import axes as lab_axes
 from fesgait.importing.foot_force import Foot, StanceVerdict, assemble, judge_stance, stride_counts
 from fesgait.importing.force_plates import ForcePlate, centre_of_pressure, contacts, remove_zero_offset
-from fesgait.importing.gait_events import Phase, foot_events, phases
+from fesgait.importing.gait_events import MarkerCalibration, Phase, calibrate, count_sources, foot_events, phases
 from fesgait.importing.resampling import average_onto, even_grid
 from fesgait.importing.result import ImportResult
 from fesgait.importing.sagittal import SagittalFrame, joint_angles, segment_angle
@@ -70,6 +74,35 @@ def _gait(content: C3dContent, frame: SagittalFrame, leg: dict[str, FloatArray],
     return hs, phases(hs, to)
 
 
+def _on_plate_time_line(heel_strikes_s: list[float], foot_phases: list[Phase], verdicts: list[StanceVerdict],
+                        cal: MarkerCalibration) -> tuple[list[tuple[float, str]], list[Phase], list[StanceVerdict]]:
+    """The foot's events with the plate's contact where a plate saw the stance and the markers' moved by ``cal``
+    elsewhere: heel strikes with their source, phases, and verdicts on the moved stances."""
+    seen = [v for v in verdicts if v.contact is not None]
+    by_start = {v.stance.start_s: v for v in seen}
+    by_stop = {v.stance.stop_s: v for v in seen}
+    markers = (f"markers {1000 * cal.heel_strike_s:+.0f} ms (calibrated)" if cal.calibrated else
+               "markers (uncalibrated)")
+
+    def strike(t: float) -> tuple[float, str]:
+        v = by_start.get(t)
+        if v is not None and v.contact is not None:
+            return v.contact[0], f"force plate {v.plate}"
+        return t + cal.heel_strike_s, markers
+
+    def release(t: float) -> float:
+        v = by_stop.get(t)
+        return v.contact[1] if v is not None and v.contact is not None else t + cal.toe_off_s
+
+    def moved(ph: Phase) -> Phase:
+        if ph.kind == "stance":
+            return Phase(ph.kind, strike(ph.start_s)[0], release(ph.stop_s))
+        return Phase(ph.kind, release(ph.start_s), strike(ph.stop_s)[0])
+
+    return ([strike(t) for t in heel_strikes_s], [moved(ph) for ph in foot_phases],
+            [replace(v, stance=moved(v.stance)) for v in verdicts])
+
+
 def _span(content: C3dContent, arrays: list[FloatArray]) -> tuple[float, float]:
     ok = np.flatnonzero(np.all([np.all(np.isfinite(a), axis=1) for a in arrays], axis=0))
     if ok.size < 2:
@@ -87,6 +120,14 @@ def _plates_on_grid(plates: list[ForcePlate], grid: FloatArray, step_s: float, f
         fx, fy = frame.project_vector(f)
         out[p.number] = (fx, fy, centre_of_pressure(f, m, p.centre_m, frame.up, threshold_n) @ frame.forward)
     return out
+
+
+def _row(grid: FloatArray, t: float) -> int | None:
+    """The grid row of time ``t`` [s] (as :func:`fesgait.importing.foot_force.assemble` places it), None outside."""
+    step = float(grid[1] - grid[0])
+    if not grid[0] - step / 2 <= t <= grid[-1] + step / 2:
+        return None
+    return int(np.clip(np.rint((t - grid[0]) / step), 0, grid.size - 1))
 
 
 def import_c3d(path: str, side: Side, mapping: C3dMapping, step_s: float = 0.01) -> ImportResult:
@@ -138,6 +179,14 @@ def import_c3d(path: str, side: Side, mapping: C3dMapping, step_s: float = 0.01)
     other_phases = gait[other][1] if other else []
     verdicts: list[StanceVerdict] = [judge_stance(ph, foot, other_foot, other_phases, plates, plate_contacts, frame,
                                                   mapping.plates) for ph in foot_phases if ph.kind == "stance"]
+    # The other foot's plate stances calibrate the markers too (one walker, one marker set).
+    other_verdicts = [judge_stance(ph, other_foot, foot, foot_phases, plates, plate_contacts, frame, mapping.plates)
+                      for ph in other_phases if ph.kind == "stance"] if other else []
+    cal = calibrate([(s, v.stance, v.contact, v.plate) for s, vs in ((side, verdicts), (other, other_verdicts))
+                     for v in vs if v.contact is not None and v.plate is not None and s is not None])
+    notes.append(cal.describe())
+    found = verdicts  # as the markers found the stances, for the notes
+    strikes, foot_phases, verdicts = _on_plate_time_line(hs, foot_phases, verdicts, cal)
 
     t0, t1 = _span(content, [trunk["top"], trunk["bottom"], me["hip"], me["knee"], me["ankle"]])
     grid = even_grid(t0, t1, step_s)
@@ -158,9 +207,12 @@ def import_c3d(path: str, side: Side, mapping: C3dMapping, step_s: float = 0.01)
                  f"present; resampled from {1 / float(np.median(np.diff(content.time_s))):g} Hz to "
                  f"{step_s * 1000:g} ms (mean over each output interval)")
     plate_signals = _plates_on_grid(plates, grid, step_s, frame, threshold)
-    force = assemble(grid, hs, foot_phases, verdicts, plate_signals)
+    force = assemble(grid, [t for t, _ in strikes], foot_phases, verdicts, plate_signals)
+    rows = [(float(grid[k]), src) for t, src in strikes if (k := _row(grid, t)) is not None]
+    if rows:
+        notes.append(f"{side} heel strikes (row, source): " + "; ".join(f"{t:.3f} s {src}" for t, src in rows))
 
-    for v in verdicts:
+    for v in found:
         st = v.stance
         if v.plate is not None:
             notes.append(f"{side} stance {st.start_s:.2f}-{st.stop_s:.2f} s: on force plate {v.plate}")
@@ -171,10 +223,10 @@ def import_c3d(path: str, side: Side, mapping: C3dMapping, step_s: float = 0.01)
         notes.append(f"{side} foot's phase known {foot_phases[0].start_s:.2f}-{foot_phases[-1].stop_s:.2f} s "
                      "(first to last gait event found): its force is missing before and after")
     n_strides, n_complete = stride_counts(force.heel_strike, np.isfinite(force.grf_y_n))
-    notes.append(f"heel strikes from the markers (Zeni et al. 2008), from the plate where it saw the stance: "
-                 f"{int(force.heel_strike.sum())}; strides: {n_strides}, {n_complete} with a complete force "
-                 f"record, {n_strides - n_complete} flagged")
+    notes.append(f"heel strikes from the plate where it saw the stance, else from the markers (Zeni et al. 2008): "
+                 f"{int(force.heel_strike.sum())} ({count_sources([src for _, src in rows]) or 'none'}); strides: "
+                 f"{n_strides}, {n_complete} with a complete force record, {n_strides - n_complete} flagged")
     rec = Recording(source=content.source, time_s=grid, trunk_rad=trunk_rad, hip_rad=hip_rad, knee_rad=knee_rad,
                     grf_x_n=force.grf_x_n, grf_y_n=force.grf_y_n, hip_x_m=hx, hip_y_m=hy,
                     cop_x_m=force.cop_x_m, heel_strike=force.heel_strike)
-    return ImportResult(rec, "c3d", side, axes_text, notes)
+    return ImportResult(rec, "c3d", side, axes_text, notes, [src for _, src in rows])

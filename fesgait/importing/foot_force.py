@@ -152,9 +152,10 @@ def assemble(grid_s: FloatArray, heel_strikes_s: list[float], phases: list[Phase
     grid_s
         Output times [s], evenly spaced.
     heel_strikes_s
-        Every heel strike found from the markers [s].
+        Every heel strike of the foot [s] (the importer's: on the plates' time line, see
+        :func:`fesgait.importing.gait_events.calibrate`); one outside the grid is not marked.
     phases, verdicts
-        The foot's phases and the verdicts on its stances.
+        The foot's phases and the verdicts on its stances, with the same event times.
     plate_signals
         By plate number: sagittal force along X and Y [N] and centre of pressure along X [m] on the grid.
     """
@@ -172,7 +173,9 @@ def assemble(grid_s: FloatArray, heel_strikes_s: list[float], phases: list[Phase
     starts = {v.stance.start_s: v for v in verdicts}
     for t in heel_strikes_s:
         v = starts.get(t)
-        heel.add(row(v.contact[0]) if v is not None and v.contact is not None else row(t))
+        at = v.contact[0] if v is not None and v.contact is not None else t
+        if grid_s[0] - step / 2 <= at <= grid_s[-1] + step / 2:  # one outside the grid is not on its first row
+            heel.add(row(at))
     for v in verdicts:
         a, b = row(v.stance.start_s), row(v.stance.stop_s)
         if v.plate is None or v.contact is None:

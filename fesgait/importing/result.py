@@ -23,6 +23,9 @@ class ImportResult:
         Which lab axes became the walking direction (X) and the vertical (Y), and how they were found.
     notes
         One line per thing done to the data (units, gaps, resampling, strides left without a force record).
+    event_sources
+        Where each heel strike of the recording came from, in order (``force plate 2``, ``markers +22 ms
+        (calibrated)``, ...); empty when the format's events all come from one force signal.
     """
 
     recording: Recording
@@ -30,3 +33,4 @@ class ImportResult:
     side: str
     axes: str
     notes: list[str] = field(default_factory=list)
+    event_sources: list[str] = field(default_factory=list)
