@@ -12,16 +12,14 @@ derives the hip acceleration from it after filtering.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from fesgait.config.mapping import C3dLeg, C3dMapping, Side
 from fesgait.errors import InputError
 from fesgait.importing import axes as lab_axes
-from fesgait.importing.foot_force import Foot, StanceVerdict, assemble, judge_stance, stride_counts
+from fesgait.importing.foot_force import Foot, StanceVerdict, assemble, judge_stance, on_plate_time_line, stride_counts
 from fesgait.importing.force_plates import ForcePlate, centre_of_pressure, contacts, remove_zero_offset
-from fesgait.importing.gait_events import MarkerCalibration, Phase, calibrate, count_sources, foot_events, phases
+from fesgait.importing.gait_events import Phase, calibrate, count_sources, foot_events, phases
 from fesgait.importing.resampling import average_onto, even_grid
 from fesgait.importing.result import ImportResult
 from fesgait.importing.sagittal import SagittalFrame, joint_angles, segment_angle
@@ -72,35 +70,6 @@ def _gait(content: C3dContent, frame: SagittalFrame, leg: dict[str, FloatArray],
     fwd = [frame.project(leg[k])[0] for k in ("heel", "toe")]
     hs, to = foot_events(content.time_s, fwd[0], fwd[1], frame.project(pelvis)[0])
     return hs, phases(hs, to)
-
-
-def _on_plate_time_line(heel_strikes_s: list[float], foot_phases: list[Phase], verdicts: list[StanceVerdict],
-                        cal: MarkerCalibration) -> tuple[list[tuple[float, str]], list[Phase], list[StanceVerdict]]:
-    """The foot's events with the plate's contact where a plate saw the stance and the markers' moved by ``cal``
-    elsewhere: heel strikes with their source, phases, and verdicts on the moved stances."""
-    seen = [v for v in verdicts if v.contact is not None]
-    by_start = {v.stance.start_s: v for v in seen}
-    by_stop = {v.stance.stop_s: v for v in seen}
-    markers = (f"markers {1000 * cal.heel_strike_s:+.0f} ms (calibrated)" if cal.calibrated else
-               "markers (uncalibrated)")
-
-    def strike(t: float) -> tuple[float, str]:
-        v = by_start.get(t)
-        if v is not None and v.contact is not None:
-            return v.contact[0], f"force plate {v.plate}"
-        return t + cal.heel_strike_s, markers
-
-    def release(t: float) -> float:
-        v = by_stop.get(t)
-        return v.contact[1] if v is not None and v.contact is not None else t + cal.toe_off_s
-
-    def moved(ph: Phase) -> Phase:
-        if ph.kind == "stance":
-            return Phase(ph.kind, strike(ph.start_s)[0], release(ph.stop_s))
-        return Phase(ph.kind, release(ph.start_s), strike(ph.stop_s)[0])
-
-    return ([strike(t) for t in heel_strikes_s], [moved(ph) for ph in foot_phases],
-            [replace(v, stance=moved(v.stance)) for v in verdicts])
 
 
 def _span(content: C3dContent, arrays: list[FloatArray]) -> tuple[float, float]:
@@ -186,7 +155,7 @@ def import_c3d(path: str, side: Side, mapping: C3dMapping, step_s: float = 0.01)
                      for v in vs if v.contact is not None and v.plate is not None and s is not None])
     notes.append(cal.describe())
     found = verdicts  # as the markers found the stances, for the notes
-    strikes, foot_phases, verdicts = _on_plate_time_line(hs, foot_phases, verdicts, cal)
+    strikes, foot_phases, verdicts = on_plate_time_line(hs, foot_phases, verdicts, cal)
 
     t0, t1 = _span(content, [trunk["top"], trunk["bottom"], me["hip"], me["knee"], me["ankle"]])
     grid = even_grid(t0, t1, step_s)

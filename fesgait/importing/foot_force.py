@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import itertools
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from fesgait.config.mapping import C3dPlates
 from fesgait.importing.force_plates import ForcePlate, distance_outside
-from fesgait.importing.gait_events import Phase
+from fesgait.importing.gait_events import MarkerCalibration, Phase
 from fesgait.importing.sagittal import SagittalFrame
 from fesgait.model.params import FloatArray
 
@@ -127,6 +127,52 @@ def judge_stance(stance: Phase, foot: Foot, other: Foot, other_phases: list[Phas
         return StanceVerdict(stance, None, None, f"the other foot is on force plate {plate.number} at the same "
                                                  "time")
     return StanceVerdict(stance, plate.number, (on, off), "")
+
+
+def on_plate_time_line(heel_strikes_s: list[float], foot_phases: list[Phase], verdicts: list[StanceVerdict],
+                        cal: MarkerCalibration) -> tuple[list[tuple[float, str]], list[Phase], list[StanceVerdict]]:
+    """The foot's events on the plates' time line: the plate's contact where a plate saw the stance, the markers'
+    event moved by ``cal`` elsewhere.
+
+    Parameters
+    ----------
+    heel_strikes_s, foot_phases, verdicts
+        The foot's heel strikes [s] and phases from the markers, and the verdicts on its stances.
+    cal
+        The trial's calibration of the markers against the plates.
+
+    Returns
+    -------
+    strikes
+        Each heel strike [s] with its source (``force plate 2``, ``markers +22 ms (calibrated)``, ``markers
+        (uncalibrated)``).
+    phases, verdicts
+        The phases and verdicts with the moved event times.
+    """
+    seen = [v for v in verdicts if v.contact is not None]
+    by_start = {v.stance.start_s: v for v in seen}
+    by_stop = {v.stance.stop_s: v for v in seen}
+    markers = (f"markers {1000 * cal.heel_strike_s:+.0f} ms (calibrated)" if cal.calibrated else
+               "markers (uncalibrated)")
+
+    def strike(t: float) -> tuple[float, str]:
+        v = by_start.get(t)
+        if v is not None and v.contact is not None:
+            return v.contact[0], f"force plate {v.plate}"
+        return t + cal.heel_strike_s, markers
+
+    def release(t: float) -> float:
+        v = by_stop.get(t)
+        return v.contact[1] if v is not None and v.contact is not None else t + cal.toe_off_s
+
+    def moved(ph: Phase) -> Phase:
+        if ph.kind == "stance":
+            return Phase(ph.kind, strike(ph.start_s)[0], release(ph.stop_s))
+        return Phase(ph.kind, release(ph.start_s), strike(ph.stop_s)[0])
+
+    return ([strike(t) for t in heel_strikes_s], [moved(ph) for ph in foot_phases],
+            [replace(v, stance=moved(v.stance)) for v in verdicts])
+
 
 
 @dataclass
