@@ -5,7 +5,7 @@ the subject walks towards +X in walking2 and towards -X in walking5.  Joint cent
 trial.  What the plates saw was checked by hand against the markers: in walking2 the left heel lands 0.16 m
 behind plate 2 and the right heel marker sits 0.016 m behind plate 1's edge (both stances only partly on a
 plate); in walking5 the right foot stands fully on plate 2 (heel 0.1 m, toe 0.28 m inside it) and the left foot
-on no plate.  So one stride of the four legs has a complete force record: walking5 right, 2.37-3.34 s.
+on no plate.  So one stride of the four legs has a complete force record: walking5 right, 2.37-3.36 s.
 """
 
 from __future__ import annotations
