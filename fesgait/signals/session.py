@@ -12,6 +12,12 @@ stride. The next walk starts ``rest_s`` after the step that follows those two sa
 rests the muscles for ``rest_s`` plus two solver steps (the closing heel strike's sample and the one after it
 belong to no stride).
 
+A seam joins a walk's closing heel strike to the next walk's first, so every walk's strides last what the
+recording's do only when those two were found by one method (or on one time line): a stride cut from a force
+plate's contact to a marker-detected heel strike carries the two methods' offset into every walk. The C3D import
+puts all of a trial's events on the plate's time line (``docs/import.md``); the other formats take every heel
+strike from one force signal.
+
 The session's grid is the recording's grid walked again; the time from one sample to the next
 (:func:`sample_intervals`) is the solver step, plus the rest where one walk ends and the next begins.
 """
