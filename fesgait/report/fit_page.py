@@ -127,8 +127,10 @@ def _strength_section(d: FitPageData) -> str:
     flags = "".join(f'<p class="warn">{_esc(f.line())}</p>' for f in d.strength_flags) or (
         f"<p>No kept muscle is more than {KEPT_OVER_MEASURED:g} times as strong as a measured one.</p>")
     return ("<h2 id=\"strengths\">Kept muscle strengths against measured ones</h2>"
-            f"<p>Peak of each muscle's torque-angle curve over its joint's range of motion, at full activation and "
-            f"no velocity. A kept muscle more than {KEPT_OVER_MEASURED:g} times as strong as a measured muscle of the "
+            "<p>Peak of each muscle's torque-angle curve over its joint's range of motion, at full activation and "
+            "no velocity (a muscle whose law reads its length, such as one of two joints: its torque on the joint "
+            "it drives, over both joints' ranges; the angle is that joint's). "
+            f"A kept muscle more than {KEPT_OVER_MEASURED:g} times as strong as a measured muscle of the "
             "same leg is flagged.</p>" + flags
             + table(["muscle", "strength", "peak torque [N m]", "at angle [deg]"], rows, 2))
 

@@ -157,23 +157,25 @@ def fit_page_data(outcome: FitOutcome, template_file: str | Path, fitted_file: s
         tests.append(TestSummary(step.group.test, names, step.group.method, step.group.n_samples, _adequacy(step),
                                  notes))
     params = []
+    muscle_set = outcome.subject.muscle_set()
     for r in parameter_rows(outcome):
         status = r.status or (IDENTIFIED if r.identified else KEPT)
         measured = status == IDENTIFIED  # a value fitted without an interval is the test's, but not measured
         source = (_source(r.test, files.get(r.test, [])) if status != KEPT
                   else f"kept from the template ({r.test} test did not identify it)")
-        params.append(FitParameter(r.test, parameter_label(r.name), r.template, r.estimate,
+        params.append(FitParameter(r.test, parameter_label(r.name, muscle_set), r.template, r.estimate,
                                    (r.ci95[0], r.ci95[1]) if r.identified else None, measured, source, r.reason,
                                    status))
     touched = {p.label.code for p in params}
     statuses = parameter_statuses(outcome.subject)
     kept = [s for s in statuses if s.label.code not in touched]
     by = {p.label.code: p.measured for p in params}
-    measured_muscle = [by.get(f"c_{i}0", False) for i in range(1, 5)]
+    muscles = outcome.subject.muscle_set()
+    measured_muscle = [by.get(f"c_{i}0", False) for i in range(1, muscles.n + 1)]
     rom = outcome.subject.range_of_motion
     strengths = peak_strengths(outcome.subject.muscles.matrix(),
                                (math.radians(rom.knee.min_deg), math.radians(rom.knee.max_deg)),
-                               (math.radians(rom.hip.min_deg), math.radians(rom.hip.max_deg)))
+                               (math.radians(rom.hip.min_deg), math.radians(rom.hip.max_deg)), muscles)
     notes = [f"the earlier identification group {name} is replaced by this fit" for name in outcome.dropped_groups]
     return FitPageData(outcome.subject.name, str(template_file), str(fitted_file), tests, params, kept,
                        list(zip(strengths, measured_muscle, strict=True)),

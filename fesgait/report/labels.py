@@ -181,7 +181,7 @@ def parameter_label(name: str, muscles: MuscleSet | None = None) -> ParameterLab
     field = parts[-1]
     if field in _FIELDS:
         what, unit, factor = _FIELDS[field]
-        owner = " ".join(MUSCLE_WORDS.get(p, p) for p in parts[:-1] if p not in ("passive", "stimulation",
+        owner = " ".join(MUSCLE_WORDS.get(p, title_of(p)) for p in parts[:-1] if p not in ("passive", "stimulation",
                                                                                     "fatigue"))
         return ParameterLabel(f"{owner} {what}".strip(), name, unit, factor)
     return ParameterLabel(name.replace("_", " "), name, "")

@@ -80,14 +80,15 @@ class ParameterStatus:
 def parameter_names(subject: Subject) -> list[str]:
     """The subject's parameters, in the order of the subject file: muscles, passive joints, neutral angles,
     stimulation and fatigue (when it has those sections)."""
-    names = [f"c_{i}{j}" for i in range(1, 5) for j in range(5)]
+    muscles = subject.muscle_set().names
+    names = [f"c_{i}{j}" for i in range(1, len(muscles) + 1) for j in range(5)]
     names += [f"d_{i}{j}" for i in (1, 3) for j in range(1, 7)]
     names += ["passive.knee.neutral_angle_rad", "passive.hip.neutral_angle_rad"]
     if subject.stimulation is not None:
-        names += [f"stimulation.{m}.{f}" for m in CHANNELS
+        names += [f"stimulation.{m}.{f}" for m in muscles
                   for f in ("threshold_pulse_width_us", "saturation_pulse_width_us")]
     if subject.fatigue is not None:
-        names += [f"fatigue.{m}.{f}" for m in CHANNELS
+        names += [f"fatigue.{m}.{f}" for m in muscles
                   for f in ("min_fitness", "fatigue_time_constant_s", "recovery_time_constant_s")]
     return names
 
@@ -127,6 +128,7 @@ def parameter_statuses(subject: Subject) -> list[ParameterStatus]:
             else:
                 tried[name] = g.test
     kept = _kept_source(subject)
+    muscle_set = subject.muscle_set()
     out = []
     for name in parameter_names(subject):
         try:
@@ -135,33 +137,35 @@ def parameter_statuses(subject: Subject) -> list[ParameterStatus]:
             continue
         if name in measured:
             lo, hi, test, files = measured[name]
-            out.append(ParameterStatus(parameter_label(name), value, True, (lo, hi), f"{test} test ({files})", test))
+            out.append(ParameterStatus(parameter_label(name, muscle_set), value, True, (lo, hi),
+                                       f"{test} test ({files})", test))
         elif name in fitted:
             test, files, status = fitted[name]
-            out.append(ParameterStatus(parameter_label(name), value, False, None,
+            out.append(ParameterStatus(parameter_label(name, muscle_set), value, False, None,
                                        f"{test} test ({files}): {status}, the fitted model's value, no interval",
                                        test, fitted=True))
         else:
             why = (f"kept: the {tried[name]} test did not identify it; " + kept.removeprefix("kept").lstrip(": ")
                    if name in tried else kept)
-            out.append(ParameterStatus(parameter_label(name), value, False, _prior(name, value), why,
+            out.append(ParameterStatus(parameter_label(name, muscle_set), value, False, _prior(name, value), why,
                                        tried.get(name, "")))
     return out
 
 
-def measured_muscles(statuses: list[ParameterStatus]) -> list[bool]:
-    """Per muscle (:data:`CHANNELS` order): whether its strength ``c_i0`` was measured."""
+def measured_muscles(statuses: list[ParameterStatus], n_muscles: int = len(CHANNELS)) -> list[bool]:
+    """Per muscle of a set of ``n_muscles`` (in its order): whether its strength ``c_i0`` was measured."""
     by = {s.label.code: s.measured for s in statuses}
-    return [bool(by.get(f"c_{i + 1}0", False)) for i in range(len(CHANNELS))]
+    return [bool(by.get(f"c_{i + 1}0", False)) for i in range(n_muscles)]
 
 
 def strength_check(subject: Subject, statuses: list[ParameterStatus] | None = None) -> list[StrengthFlag]:
     """Kept muscles more than twice as strong as a measured one (:mod:`fesgait.analysis.strength`)."""
     rom = subject.range_of_motion
     knee = (math.radians(rom.knee.min_deg), math.radians(rom.knee.max_deg))
+    muscles = subject.muscle_set()
     strengths = peak_strengths(subject.muscles.matrix(), knee, (math.radians(rom.hip.min_deg),
-                                                                math.radians(rom.hip.max_deg)))
-    return strength_flags(strengths, measured_muscles(statuses or parameter_statuses(subject)))
+                                                                math.radians(rom.hip.max_deg)), muscles)
+    return strength_flags(strengths, measured_muscles(statuses or parameter_statuses(subject), muscles.n))
 
 
 def fatigue_measured(subject: Subject, muscle: str) -> bool:
