@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -222,8 +223,25 @@ def test_ctrl_c_mid_session_still_sends_the_stop(tmp_path: Path) -> None:
     assert len(stops) == 1 and stops[0].t - interrupted < 0.5
     assert fake.received[-1].command == sciencemode4.ML_STOP
     log = json.loads((tmp_path / "session.log.json").read_text())
-    assert log["outcome"]["stop_acknowledged"] is True and log["entries"][-2]["what"] == "stop"
+    assert log["outcome"]["stop_acknowledged"] is True
+    entries = log["entries"]
+    sent = [i for i, e in enumerate(entries) if e["direction"] == "sent"]
+    assert entries[sent[-1]]["what"] == "stop" and [entries[i]["what"] for i in sent].count("stop") == 1
+    (stop,), _ = sciencemode4.split_packets(bytes.fromhex(entries[sent[-1]]["bytes"]))
+    after = [_answer(e["what"]) for e in entries[sent[-1] + 1:]]
+    # the stop's answer is the last packet read; before it at most the answer to the one packet sent before the stop
+    # (Ctrl-C while the last update's answer was awaited leaves that answer to be read with the stop's)
+    assert after[-1] == (sciencemode4.ML_STOP_ACK, stop.number, "00")
+    asked = {(r.command + 1, r.number) for r in fake.received[:-1]}
+    assert len(after) <= 2 and all(a[:2] in asked for a in after[:-1])
     assert log["provenance"]["session_sha256"]
+
+
+def _answer(what: str) -> tuple[int, int, str]:
+    """Command, packet number and data of a received entry of the log (``command 33 number 4 data 00``)."""
+    m = re.fullmatch(r"command (\d+) number (\d+) data ?(.*)", what)
+    assert m is not None, what
+    return int(m[1]), int(m[2]), m[3]
 
 
 def test_an_edited_session_is_refused_before_the_port_opens(tmp_path: Path) -> None:
