@@ -9,6 +9,9 @@ to come before the answer is read.
 
 from __future__ import annotations
 
+import signal
+import threading
+
 import numpy as np
 import pytest
 
@@ -84,3 +87,45 @@ def test_ctrl_c_while_an_update_is_answered_leaves_the_stop_last(interrupt_at: i
         ("received", f"command {sciencemode4.ML_STOP_ACK} number {stop.number} data 00"),
     ]
     assert [e.direction for e in outcome.log].count("sent") == len(link.written)
+
+
+class SignalledP24(InterruptedP24):
+    """A P24 whose port takes a real SIGINT while the ``interrupt_at``-th update is being written: the signal
+    comes after the device got the packet and before the write returns."""
+
+    def write(self, data: bytes) -> None:
+        super().write(data)
+        if self.updates == self.interrupt_at and not self.interrupted:
+            self.interrupted = True
+            signal.pthread_kill(threading.main_thread().ident or 0, signal.SIGINT)
+
+    def read(self, timeout_s: float) -> bytes:
+        if not self.line:
+            self.clock.sleep_until(self.clock.now() + timeout_s)
+            return b""
+        end = ((self.line[2] ^ sciencemode4.KEY) << 8) | (self.line[4] ^ sciencemode4.KEY)
+        data, self.line = self.line[:end], self.line[end:]
+        return data
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_kill"), reason="needs POSIX signals")
+def test_a_packet_written_as_ctrl_c_comes_is_in_the_log() -> None:
+    """Without holding the signal over the write and its log entry, the KeyboardInterrupt comes out of the write
+    and the update the device got is missing from the log."""
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, interrupt)
+    try:
+        clock = VirtualClock()
+        link = SignalledP24(clock, 2)
+        player = Player(p24_session(), link, clock, CadenceTrigger(clock, 0.12, 0), 30.0, 5.0, response_s=0.1)
+        outcome = player.play()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert link.interrupted
+    assert outcome.reason == "interrupted (Ctrl-C)" and outcome.stop_acknowledged is True
+    sent = [e for e in outcome.log if e.direction == "sent"]
+    assert len(sent) == len(link.written)
+    assert [p.command for p in link.written][-3:] == [sciencemode4.ML_UPDATE, sciencemode4.ML_UPDATE,
+                                                      sciencemode4.ML_STOP]

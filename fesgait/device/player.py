@@ -21,7 +21,11 @@ Safety (``docs/stimulator.md``, "What the player does on every fault"):
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -38,6 +42,25 @@ STOP_TRIES = 3
 #: How long ScienceMode2's announcing Init is waited for [s] (the device repeats it every 500 ms).
 CONNECT_TIMEOUT_S = 2.0
 
+
+
+#: Signals held back while a packet is written and logged: a Ctrl-C or SIGTERM there is taken right after it.
+_HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextmanager
+def _interrupts_held() -> Iterator[None]:
+    """Hold Ctrl-C and SIGTERM (POSIX, main thread) while a packet is written and logged, so that a packet the
+    device got is always in the log: an interrupt between the write and its entry would leave it out.  The write
+    is bounded (the serial link's write timeout, 0.5 s), and a held signal is delivered as soon as it returns."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 class Link(Protocol):
     """A byte link to the device (a serial port, or a dry run)."""
@@ -248,12 +271,13 @@ class Player:
         number = self.codec.next_number()
         data = self.codec.module.encode(command, number)
         self.check_packet(command, data)
-        try:
-            self.link.write(data)
-        except OSError as exc:
-            raise Stopped(f"lost link: writing {command.kind} failed ({exc})") from None
-        self.last_sent = self.clock.now()
-        self._record("sent", command.describe(), data)
+        with _interrupts_held():
+            try:
+                self.link.write(data)
+            except OSError as exc:
+                raise Stopped(f"lost link: writing {command.kind} failed ({exc})") from None
+            self.last_sent = self.clock.now()
+            self._record("sent", command.describe(), data)
         ack = self.codec.module.ACKS[command.kind]
         if ack is not None and self.acknowledged:
             self._expect(ack, command.kind)
