@@ -174,7 +174,6 @@ def on_plate_time_line(heel_strikes_s: list[float], foot_phases: list[Phase], ve
             [replace(v, stance=moved(v.stance)) for v in verdicts])
 
 
-
 @dataclass
 class FootForce:
     """The foot's ground reaction on the output grid, with heel strikes.
