@@ -10,8 +10,9 @@ Prints, in one run, on the shipped 230 strides (default settings, one core):
 3. long sessions without rest, 600, 2,000 and 5,000 strides (the recording walked again and again, cut to that
    many strides), for both shipped fatigue subjects, on the shipped trajectory and on the real trials of
    ``../shared/data`` (the CSU treadmill trial and the OpenSim overground trial walking5, imported as a user
-   would): whether the session converged, its solves, largest residual, time and outcome, and, for the SCI
-   subject at 600 strides, the time of the same strides without fatigue in the same run (target: at most 5x),
+   would, and the overground trial scaled to the SCI subject with ``fesgait scale``): whether the session
+   converged, its solves, largest residual, time and outcome, and, for the SCI subject at 600 strides, the
+   time of the same strides without fatigue in the same run (target: at most 5x),
    wall-clock and CPU time of this process, medians of ``--repeats`` runs (the runs with and without fatigue
    alternated); with ``--compare``, the same sessions solved by the fixed point of
    single-stride solves (:func:`fesgait.control.fatigue_session.solve_session`, the solver before fitness was
@@ -72,6 +73,16 @@ def real_trials(folder: Path) -> dict[str, Path]:
             print(f"   ({name}: import failed, left out: {run.stderr.strip().splitlines()[-1:]})")
             continue
         out[name] = path
+    # The overground trial scaled to the SCI subject's body, as a user would (``fesgait scale``).
+    if "opensim-overground" in out:
+        scaled = folder / "opensim-overground-scaled.csv"
+        run = subprocess.run([sys.executable, "-m", "fesgait", "scale", str(out["opensim-overground"]), "--subject",
+                              str(SUBJECTS / "sci-t10-fatigue.yaml"), "-o", str(scaled)],
+                             capture_output=True, text=True, cwd=ROOT)
+        if run.returncode:
+            print(f"   (opensim-overground-scaled: scale failed, left out: {run.stderr.strip().splitlines()[-1:]})")
+        else:
+            out["opensim-overground-scaled"] = scaled
     return out
 
 
@@ -102,7 +113,7 @@ def long_sessions(lengths: list[int], compare: bool, repeats: int = 1) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         sources = {"shipped-230": TRAJECTORY, **real_trials(Path(tmp))}
         preps = {name: prepare_trajectory(read_trajectory_csv(path), settings) for name, path in sources.items()}
-    print(f"{'trajectory':>19} {'subject':>20} {'solver':>12} {'strides':>8} {'converged':>10} {'solves':>7} "
+    print(f"{'trajectory':>26} {'subject':>20} {'solver':>12} {'strides':>8} {'converged':>10} {'solves':>7} "
           f"{'residual':>9} {'time [s]':>9} {'no fatigue [s]':>15} {'ratio':>6} {'cpu ratio':>10} "
           f"{'sustained':>10} {'walking [min]':>14}")
     solvers = {"carried": solve_carried_session, **({"fixed point": solve_session} if compare else {})}
@@ -140,7 +151,7 @@ def long_sessions(lengths: list[int], compare: bool, repeats: int = 1) -> None:
                         t_plain, c_plain = statistics.median(plain_wall), statistics.median(plain_cpu)
                         plain, ratio, cpu_ratio = f"{t_plain:.2f}", f"{took / t_plain:.2f}", f"{used / c_plain:.2f}"
                     f = None if res is None else res.fatigue
-                    print(f"{name:>19} {fat.removesuffix('.yaml'):>20} {label:>12} {n:>8} "
+                    print(f"{name:>26} {fat.removesuffix('.yaml'):>20} {label:>12} {n:>8} "
                           f"{'yes' if res is not None else 'NO':>10} {f.fixed_point_passes if f else '-':>7} "
                           f"{f'{f.fixed_point_residual:.1e}' if f else '-':>9} {took:>9.2f} {plain:>15} {ratio:>6} "
                           f"{cpu_ratio:>10} {f.sustained_strides if f else '-':>10} "
