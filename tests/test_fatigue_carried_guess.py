@@ -127,6 +127,43 @@ def test_the_nearest_sample_of_the_same_inputs_gives_the_end_and_a_guess_within_
     np.testing.assert_array_equal(end, ends[:, 4])
 
 
+
+@pytest.mark.parametrize("rows", [4, 8])
+def test_the_nearest_sample_is_the_first_of_the_equally_near_over_adds_duplicates_and_every_search(rows: int) -> None:
+    # Against the definition by brute force: the sample of the label whose start is nearest (the largest difference
+    # over the rows); of those equally near, the one whose first row is lowest, then the first added.  Starts on a
+    # coarse grid make ties and duplicates common; groups small and large take each search.
+    rng = np.random.default_rng(7)
+    samples = StrideSamples(rows)
+    labels = np.zeros(0, np.int64)
+    starts, ends, slopes, crosses = (np.zeros((r, 0)) for r in (rows, rows, rows, 4))
+    for size in (3, 5, 2 * FULL_SEARCH, 4 * FULL_SEARCH, 7):
+        lab = rng.integers(0, 2, size) if size > 8 else np.full(size, 2)
+        new = np.round(rng.uniform(0.3, 1.0, (rows, size)), 1)
+        new[:, :2] = 1.0
+        parts = (new, rng.uniform(0.3, 1.0, (rows, size)), rng.uniform(0.5, 1.0, (rows, size)),
+                 rng.uniform(-0.1, 0.1, (4, size)))
+        samples.add(lab, *parts[:3], parts[3] if rows > 4 else None)
+        labels = np.concatenate([labels, lab])
+        starts, ends, slopes, crosses = (np.hstack([a, b]) for a, b in zip((starts, ends, slopes, crosses), parts,
+                                                                           strict=True))
+        for _ in range(60):
+            label = int(rng.choice(np.unique(labels)))
+            mine = np.flatnonzero(labels == label)
+            guess = np.round(rng.uniform(0.3, 1.0, rows), int(rng.integers(1, 3)))
+            dist = np.abs(starts[:, mine] - guess[:, None]).max(axis=0)
+            near = mine[dist == dist.min()]
+            j = near[np.lexsort((near, starts[0, near]))[0]]
+            want = ends[:, j] + slopes[:, j] * (guess - starts[:, j])
+            if rows > 4:
+                want[:4] += crosses[:, j] * (guess[4:] - starts[4:, j])
+            hint = starts[:, rng.choice(mine)]
+            for at, end, snapped in (samples.end(label, guess, 0.0), samples.end(label, guess, 0.0, hint)):
+                assert snapped == (dist.min() == 0.0)
+                np.testing.assert_array_equal(end, ends[:, j] if snapped else want)
+                np.testing.assert_array_equal(at, starts[:, j] if snapped else guess)
+
+
 def _long(prep: PreparedTrajectory, n_strides: int) -> PreparedTrajectory:
     """``prep`` walked again and again without rest, cut to its first ``n_strides`` strides."""
     session = repeat_session(prep, math.ceil(n_strides / len(prep.strides)), 0.0)

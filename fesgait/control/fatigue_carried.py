@@ -124,9 +124,9 @@ TRACKED_MAX_ERROR_RAD = 0.5
 def _smooth_strides(result: TrackingResult, z1: FloatArray, z3: FloatArray, n_steps: np.ndarray) -> np.ndarray:
     """``(n_batch,)`` True where a stride was tracked (:func:`_tracked`) with no muscle saturated: there its
     activations answer the fitness smoothly."""
-    act = np.nan_to_num(result.activation, nan=1.0)
+    act = result.activation
     within = np.arange(act.shape[0])[:, None] < n_steps[None, :]
-    saturated = ((act >= 1.0 - 1e-9) & within[:, None, :]).any(axis=(0, 1))
+    saturated = (((act >= 1.0 - 1e-9) | np.isnan(act)) & within[:, None, :]).any(axis=(0, 1))  # NaN: failed
     return _tracked(result, z1, z3, n_steps) & ~saturated
 
 
@@ -232,21 +232,33 @@ def solve_distinct(params: LegParams, problem: TrackingProblem, settings: Contro
     return part, None if one.size == idx.size else inverse
 
 
-def _learn(part: TrackingResult, idx: np.ndarray, problem: TrackingProblem, fatigue: FatigueParams,
-           used: FloatArray, ends: FloatArray, groups: np.ndarray, samples: StrideSamples, slope: FloatArray,
-           smooth: np.ndarray, cross: FloatArray | None, seen_start: FloatArray, seen_end: FloatArray,
-           seen_smooth: np.ndarray, has_secant: np.ndarray) -> None:
-    """What the solve of strides ``idx`` (``part``) tells of each stride's end as a function of its start, into
-    the per-stride arrays (in place) and the samples: the tangent (C2) (the depletion rows: the fixed-activation
-    slope of :func:`_stride_decay`), replaced by the secant of the stride's last two starts where it tracked
-    smoothly in both."""
-    steps = np.asarray(problem.n_steps)[idx]
+def _learn(part: TrackingResult, inverse: np.ndarray | None, idx: np.ndarray, problem: TrackingProblem,
+           fatigue: FatigueParams, used: FloatArray, ends: FloatArray, groups: np.ndarray, samples: StrideSamples,
+           slope: FloatArray, smooth: np.ndarray, cross: FloatArray | None, seen_start: FloatArray,
+           seen_end: FloatArray, seen_smooth: np.ndarray, has_secant: np.ndarray) -> None:
+    """What the solve of strides ``idx`` tells of each stride's end as a function of its start, into the
+    per-stride arrays (in place) and the samples: the tangent (C2) (the depletion rows: the fixed-activation slope
+    of :func:`_stride_decay`), replaced by the secant of the stride's last two starts where it tracked smoothly in
+    both.  ``part``: the solve of the distinct strides and ``inverse`` each of ``idx``'s column there
+    (:func:`solve_distinct`; None: ``part`` is in the order of ``idx``), whose columns each give the same slopes to
+    every stride solved there."""
+    if inverse is None:
+        one, col = idx, np.arange(idx.size)
+    else:
+        columns = np.unique(inverse)
+        col = np.searchsorted(columns, inverse)
+        if columns.size < part.activation.shape[-1]:
+            part = take_columns(part, columns)
+        one = np.zeros(columns.size, np.int64)
+        one[col] = idx  # a stride of each column (the same inputs and start)
+    steps = np.asarray(problem.n_steps)[one]
     decay = stride_tangent(part, steps, problem.step_s, fatigue)
     if cross is not None:
         decay = np.vstack([decay, _stride_decay(part, steps, problem.step_s, fatigue)[4:]])
-    smooth[idx] = _smooth_strides(part, problem.z1[:, idx], problem.z3[:, idx], steps)
+    decay = decay[:, col]
+    smooth[idx] = _smooth_strides(part, problem.z1[:, one], problem.z3[:, one], steps)[col]
     if cross is not None:
-        cross[:, idx] = _cross_slope(part, steps, problem.step_s, fatigue, used[:, idx])
+        cross[:, idx] = _cross_slope(part, steps, problem.step_s, fatigue, used[:, one])[:, col]
     step = used[:, idx] - seen_start[:, idx]
     ok = (np.abs(step) > SECANT_MIN_STEP) & (smooth[idx] & seen_smooth[idx])[None, :]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -270,11 +282,19 @@ def _guess(first: int, stop: int, used: FloatArray, produced: FloatArray, groups
     stride's end linear in its start from the nearest solve of the same inputs (:class:`StrideSamples`), or that
     solve's end itself where the start lies within ``snap`` of it (the start is then moved there)."""
     guess = used.copy()
-    guess[:, first] = produced[:, first]
+    # One stride at a time on lists of floats (the same arithmetic as on the columns, without small arrays).
+    hints = used[:, first:stop].T.tolist()
+    maps = zip(rest_a[:, first + 1:stop].T.tolist(), rest_b[:, first + 1:stop].T.tolist(), strict=True)
+    labels = groups[first:stop].tolist()
+    at: list[float] = produced[:, first].tolist()
+    out = []
     exact = True
-    for k in range(first, stop - 1):
-        guess[:, k], end, exact = samples.end(int(groups[k]), guess[:, k], snap_exact if exact else snap, used[:, k])
-        guess[:, k + 1] = rest_a[:, k + 1] * end + rest_b[:, k + 1]
+    for k, (a, b) in enumerate(maps):
+        at, end, exact = samples.end_of(labels[k], at, snap_exact if exact else snap, hints[k])
+        out.append(at)
+        at = [x * e + y for x, e, y in zip(a, end, b, strict=True)]
+    out.append(at)
+    guess[:, first:stop] = np.array(out).T
     return guess
 
 
@@ -326,16 +346,21 @@ def solve_carried_session(params: LegParams, problem: TrackingProblem, settings:
             both, inverse = solve_distinct(params, problem, settings, run, np.concatenate([idx, idx]),
                                            np.hstack([used, probe]), np.concatenate([groups, groups]), fatigue)
             columns = np.arange(2 * n) if inverse is None else inverse
-            # One expanded copy at a time (a long session's result is its largest array).
+            # One expanded copy at a time (a long session's result is its largest array); where nothing repeats
+            # the slopes are learnt from the expanded copies themselves.
             low_part = take_columns(both, columns[n:])
-            _learn(low_part, idx, problem, fatigue, probe, _stride_ends(low_part, n_steps), groups, samples, slope,
-                   smooth, cross, seen_start, seen_end, seen_smooth, has_secant)
+            _learn(low_part if inverse is None else both, None if inverse is None else columns[n:], idx, problem,
+                   fatigue, probe, _stride_ends(low_part, n_steps), groups, samples, slope, smooth, cross,
+                   seen_start, seen_end, seen_smooth, has_secant)
             del low_part
-            working = part = take_columns(both, columns[:n])
+            working = take_columns(both, columns[:n])
+            distinct, inverse = (working, None) if inverse is None else (both, columns[:n])
             del both
         else:
-            part = solve_once(params, problem, settings, run, idx, used[:, idx], groups, fatigue)
+            distinct, inverse = solve_distinct(params, problem, settings, run, idx, used[:, idx], groups, fatigue)
+            part = distinct if inverse is None else take_columns(distinct, inverse)
             results_with_columns(working, [(idx, part)], copy=False)
+            del part
         ends = _stride_ends(working, n_steps)
         produced = used.copy()
         produced[:, 1:] = rest_a[:, 1:] * ends[:, :-1] + rest_b[:, 1:]
@@ -350,8 +375,9 @@ def solve_carried_session(params: LegParams, problem: TrackingProblem, settings:
             progress(settled, n)
         if settled == n:
             break
-        _learn(part, idx, problem, fatigue, used, ends, groups, samples, slope, smooth, cross, seen_start,
-               seen_end, seen_smooth, has_secant)
+        _learn(distinct, inverse, idx, problem, fatigue, used, ends, groups, samples, slope, smooth, cross,
+               seen_start, seen_end, seen_smooth, has_secant)
+        del distinct
         # Crawling (a solve settled only a few strides: their tracking answers the fitness abruptly): solve only a
         # window after the first stride not settled, which costs a fraction of the whole batch; a window whose
         # strides settle at least half is followed by one twice as wide.  Once a whole solve crawled after the

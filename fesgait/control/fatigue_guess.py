@@ -26,6 +26,10 @@ abruptly (a stride whose tracking switches between two ways of failing as its st
 
 from __future__ import annotations
 
+import bisect
+import math
+from collections.abc import Iterable
+
 import numpy as np
 
 from fesgait.control.loop import TrackingResult
@@ -38,8 +42,10 @@ SATURATED = 1e-9
 #: Smallest change of a stride's start between two solves that gives it a secant [-].
 SECANT_MIN_STEP = 1e-5
 #: Groups of solved strides with at most this many samples are searched in full; larger ones in a band of the
-#: first muscle's start around the guess [-].
+#: start of the muscle where that band holds the fewest samples [-].
 FULL_SEARCH = 64
+#: Candidates up to this many are compared one by one rather than as an array (the cost of small arrays) [-].
+SMALL_SEARCH = 8
 
 
 def stride_tangent(result: TrackingResult, n_steps: np.ndarray, step_s: float, p: FatigueParams) -> FloatArray:
@@ -75,9 +81,76 @@ def stride_tangent(result: TrackingResult, n_steps: np.ndarray, step_s: float, p
     return np.clip(np.prod(term, axis=0), 0.0, 1.0)
 
 
+class _Group:
+    """The samples of one label, in the order they were added, as floats: start (a tuple), end, slope ``(rows,)``
+    and cross ``(4,)``, a sample whose start equals one before it left out (of samples equally near a guess the
+    first added is taken).  For a search over many, the starts as an array ``(s, rows)`` and, for a search in bands,
+    per row the samples sorted by that row's start (its values, their positions and their starts), both brought up
+    to the samples added when searched."""
+
+    __slots__ = ("array", "cross", "end", "index", "indexed", "last", "slope", "start", "values")
+
+    def __init__(self, rows: int):
+        self.start: list[tuple[float, ...]] = []
+        self.end: list[list[float]] = []
+        self.slope: list[list[float]] = []
+        self.cross: list[list[float]] = []
+        self.array = np.empty((0, rows))
+        self.index: list[tuple[FloatArray, np.ndarray, FloatArray]] = []
+        self.values: list[list[float]] = []  # each row's sorted values (bisected)
+        self.indexed = 0
+        self.last = 0  # the position of the sample last found nearest to a guess
+
+    def arrayed(self) -> FloatArray:
+        """The starts ``(s, rows)``."""
+        if self.array.shape[0] < len(self.start):
+            self.array = np.concatenate([self.array, np.array(self.start[self.array.shape[0]:])])
+        return self.array
+
+    def reindex(self) -> None:
+        """Each row's sorted index brought up to every sample."""
+        starts = self.arrayed()
+        size = starts.shape[0]
+        if self.indexed == size:
+            return
+        new = starts[self.indexed:]
+        at_new = np.arange(self.indexed, size)
+        if not self.index:
+            self.index = [(new[o, r], at_new[o], new[o]) for r in range(new.shape[1])
+                          for o in [np.argsort(new[:, r], kind="stable")]]
+        else:
+            merged = []
+            for r, (vals, pos, by_row) in enumerate(self.index):
+                o = np.argsort(new[:, r], kind="stable")
+                cut = np.searchsorted(vals, new[o, r], side="right")
+                merged.append((np.insert(vals, cut, new[o, r]), np.insert(pos, cut, at_new[o]),
+                               np.insert(by_row, cut, new[o], axis=0)))
+            self.index = merged
+        self.values = [vals.tolist() for vals, _, _ in self.index]
+        self.indexed = size
+
+
+def _chebyshev(a: list[float] | tuple[float, ...], b: list[float]) -> float:
+    """The largest difference of two starts over their rows."""
+    return max([abs(x - y) for x, y in zip(a, b, strict=True)])
+
+
+def _first_nearest(rows: list[tuple[float, ...]], among: Iterable[int], guess: list[float]) -> int:
+    """Of the starts ``rows[i]``, ``i`` in ``among``, the position of the one nearest to ``guess``; of those equally
+    near, the one whose first row is lowest, then the lowest position."""
+    best, best_at, best_first = math.inf, -1, math.inf
+    for i in among:
+        row = rows[i]
+        d = _chebyshev(row, guess)
+        if d < best or (d == best and (row[0] < best_first or (row[0] == best_first and i < best_at))):
+            best, best_at, best_first = d, i, row[0]
+    return best_at
+
+
 class StrideSamples:
     """Every stride solved so far: its inputs' label, start, end, slope and (reserve model) the slope of its end
-    fitness in its start depletion, searched for the sample of the same inputs nearest to a guess.
+    fitness in its start depletion, searched for the sample of the same inputs nearest to a guess (the largest
+    difference over the rows; of samples equally near, the one whose first row is lowest, then the first added).
 
     Parameters
     ----------
@@ -87,47 +160,86 @@ class StrideSamples:
 
     def __init__(self, rows: int):
         self.rows = rows
-        self._parts: list[tuple[np.ndarray, FloatArray, FloatArray, FloatArray, FloatArray]] = []
-        self._groups: dict[int, tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]] = {}
+        self._groups: dict[int, _Group] = {}
+        self._seen: set[tuple[int, tuple[float, ...]]] = set()  # (label, start) of every sample kept
 
     def add(self, labels: np.ndarray, start: FloatArray, end: FloatArray, slope: FloatArray,
             cross: FloatArray | None) -> None:
         """Record solved strides: ``labels`` ``(m,)``, ``start``, ``end`` and ``slope`` ``(rows, m)``, ``cross``
         ``(4, m)`` or None."""
         c = np.zeros((4, labels.size)) if cross is None else cross
-        self._parts.append((labels.copy(), start.copy(), end.copy(), slope.copy(), c.copy()))
-        g = np.concatenate([p[0] for p in self._parts])
-        m, e, d, x = (np.hstack([p[i] for p in self._parts]) for i in (1, 2, 3, 4))
-        order = np.lexsort((m[0], g))
-        g, m, e, d, x = g[order], m[:, order], e[:, order], d[:, order], x[:, order]
-        cuts = np.flatnonzero(np.diff(g)) + 1
-        bounds = zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [g.size]]), strict=True)
-        self._groups = {int(g[a]): (m[0, a:b], m[:, a:b], e[:, a:b], d[:, a:b], x[:, a:b]) for a, b in bounds}
+        seen = self._seen
+        for label, row, e, d, x in zip(labels.tolist(), map(tuple, start.T.tolist()), end.T.tolist(),
+                                       slope.T.tolist(), c.T.tolist(), strict=True):
+            if (label, row) in seen:
+                continue
+            seen.add((label, row))
+            group = self._groups.get(label)
+            if group is None:
+                group = self._groups[label] = _Group(self.rows)
+            group.start.append(row)
+            group.end.append(e)
+            group.slope.append(d)
+            group.cross.append(x)
 
     def end(self, label: int, guess: FloatArray, snap: float, hint: FloatArray | None = None
             ) -> tuple[FloatArray, FloatArray, bool]:
         """The start and end ``(rows,)`` of a stride of inputs ``label`` guessed to start at ``guess``: the end
-        linear from the sample of those inputs whose start is nearest (the largest difference over the rows), or,
-        where that start is within ``snap`` of the guess, that sample's start and end themselves (then True).
-        ``hint``: the start of a sample of those inputs likely near the guess (the stride's own last solve), which
-        bounds the search."""
-        first, gm, ge, gd, gx = self._groups[label]
-        if first.size > FULL_SEARCH:
-            # Any sample nearer than one at distance r lies within r of the guess on the first row too.
-            at = int(min(np.searchsorted(first, guess[0]), first.size - 1))
-            reach = float(np.abs(gm[:, at] - guess).max())
-            if hint is not None:
-                reach = min(reach, float(np.abs(hint - guess).max()))
-            reach = reach * (1.0 + 1e-12) + 1e-15  # the sample at that distance stays within the band
-            lo = int(np.searchsorted(first, guess[0] - reach, side="left"))
-            hi = int(np.searchsorted(first, guess[0] + reach, side="right"))
-            sl = slice(min(lo, at), max(hi, at + 1))
-            gm, ge, gd, gx = gm[:, sl], ge[:, sl], gd[:, sl], gx[:, sl]
-        dist = np.abs(gm - guess[:, None]).max(axis=0)
-        j = int(np.argmin(dist))
-        if dist[j] <= snap:
-            return gm[:, j], ge[:, j], True
-        out = ge[:, j] + gd[:, j] * (guess - gm[:, j])
+        linear from the sample of those inputs whose start is nearest, or, where that start is within ``snap`` of
+        the guess, that sample's start and end themselves (then True).  ``hint``: the start of a sample of those
+        inputs likely near the guess (the stride's own last solve), which bounds the search."""
+        at, out, snapped = self.end_of(label, guess.tolist(), snap, None if hint is None else hint.tolist())
+        return (np.array(at) if snapped else guess), np.array(out), snapped
+
+    def end_of(self, label: int, guess: list[float], snap: float, hint: list[float] | None = None
+               ) -> tuple[list[float], list[float], bool]:
+        """:meth:`end` on lists of floats (``rows`` each), as a loop over strides calls it: the same arithmetic
+        element by element, without the cost of small arrays."""
+        group = self._groups[label]
+        j = self._nearest(group, guess, hint)
+        start = list(group.start[j])
+        if _chebyshev(start, guess) <= snap:
+            return start, group.end[j], True
+        out = [e + d * (g - m) for e, d, g, m in zip(group.end[j], group.slope[j], guess, start, strict=True)]
         if self.rows > 4:
-            out[:4] += gx[:, j] * (guess[4:] - gm[4:, j])
+            out[:4] = [o + x * (g - m) for o, x, g, m in zip(out[:4], group.cross[j], guess[4:], start[4:],
+                                                             strict=True)]
         return guess, out, False
+
+    @staticmethod
+    def _nearest(group: _Group, guess: list[float], hint: list[float] | None) -> int:
+        """The position in ``group`` of the sample nearest to ``guess``."""
+        size = len(group.start)
+        if size <= SMALL_SEARCH:
+            return _first_nearest(group.start, range(size), guess)
+        if size <= FULL_SEARCH:
+            starts, pos = group.arrayed(), None
+        else:
+            # Any sample nearer than one at distance r lies within r of the guess on every row: the distance to
+            # the hint or to the sample nearest to the group's last guess (the stride before, on a walk's chain of
+            # guesses) bounds the search to a band of the row where that band holds the fewest samples.
+            group.reindex()
+            reach = _chebyshev(group.start[group.last], guess)
+            if hint is not None:
+                reach = min(reach, _chebyshev(hint, guess))
+            reach = reach * (1.0 + 1e-12) + 1e-15  # a sample at that distance stays within the band
+            r, lo, hi = 0, 0, size
+            for row, vals in enumerate(group.values):
+                a = bisect.bisect_left(vals, guess[row] - reach)
+                b = bisect.bisect_right(vals, guess[row] + reach)
+                if b - a < hi - lo:
+                    r, lo, hi = row, a, b
+            _, pos, by_row = group.index[r]
+            if hi - lo <= SMALL_SEARCH:
+                group.last = _first_nearest(group.start, pos[lo:hi].tolist(), guess)
+                return group.last
+            starts, pos = by_row[lo:hi], pos[lo:hi]
+        dist = np.abs(starts - np.array(guess)).max(axis=1)
+        k = int(dist.argmin())
+        at_k = k if pos is None else int(pos[k])
+        if np.count_nonzero(dist == dist[k]) > 1:  # the one whose first row is lowest, then the first added
+            ties = np.flatnonzero(dist == dist[k])
+            cand = ties if pos is None else pos[ties]
+            at_k = int(cand[np.lexsort((cand, group.array[cand, 0]))[0]])
+        group.last = at_k
+        return at_k
