@@ -82,19 +82,18 @@ def stride_tangent(result: TrackingResult, n_steps: np.ndarray, step_s: float, p
 
 
 class _Group:
-    """The samples of one label, in the order they were added, as floats: start (a tuple), end, slope ``(rows,)``
-    and cross ``(4,)``, a sample whose start equals one before it left out (of samples equally near a guess the
-    first added is taken).  For a search over many, the starts as an array ``(s, rows)`` and, for a search in bands,
-    per row the samples sorted by that row's start (its values, their positions and their starts), both brought up
-    to the samples added when searched."""
+    """The samples of one label, in the order they were added: start (a tuple of floats) and where its end, slope
+    and cross are kept (:class:`StrideSamples`), a sample whose start equals one before it left out (of samples
+    equally near a guess the first added is taken).  For a search over many, the starts as an array ``(s, rows)``
+    and, for a search in bands, per row the samples sorted by that row's start (its values, their positions and
+    their starts), both brought up to the samples added when searched."""
 
-    __slots__ = ("array", "cross", "end", "index", "indexed", "last", "slope", "start", "values")
+    __slots__ = ("array", "column", "index", "indexed", "last", "part", "start", "values")
 
     def __init__(self, rows: int):
         self.start: list[tuple[float, ...]] = []
-        self.end: list[list[float]] = []
-        self.slope: list[list[float]] = []
-        self.cross: list[list[float]] = []
+        self.part: list[int] = []  # the add that recorded each sample
+        self.column: list[int] = []  # its column there
         self.array = np.empty((0, rows))
         self.index: list[tuple[FloatArray, np.ndarray, FloatArray]] = []
         self.values: list[list[float]] = []  # each row's sorted values (bisected)
@@ -162,15 +161,17 @@ class StrideSamples:
         self.rows = rows
         self._groups: dict[int, _Group] = {}
         self._seen: set[tuple[int, tuple[float, ...]]] = set()  # (label, start) of every sample kept
+        self._parts: list[tuple[FloatArray, FloatArray, FloatArray]] = []  # end, slope, cross (m, rows) per add
 
     def add(self, labels: np.ndarray, start: FloatArray, end: FloatArray, slope: FloatArray,
             cross: FloatArray | None) -> None:
         """Record solved strides: ``labels`` ``(m,)``, ``start``, ``end`` and ``slope`` ``(rows, m)``, ``cross``
         ``(4, m)`` or None."""
         c = np.zeros((4, labels.size)) if cross is None else cross
+        part = len(self._parts)
+        self._parts.append(tuple(np.ascontiguousarray(a.T) for a in (end, slope, c)))  # type: ignore[arg-type]
         seen = self._seen
-        for label, row, e, d, x in zip(labels.tolist(), map(tuple, start.T.tolist()), end.T.tolist(),
-                                       slope.T.tolist(), c.T.tolist(), strict=True):
+        for i, (label, row) in enumerate(zip(labels.tolist(), map(tuple, start.T.tolist()), strict=True)):
             if (label, row) in seen:
                 continue
             seen.add((label, row))
@@ -178,9 +179,8 @@ class StrideSamples:
             if group is None:
                 group = self._groups[label] = _Group(self.rows)
             group.start.append(row)
-            group.end.append(e)
-            group.slope.append(d)
-            group.cross.append(x)
+            group.part.append(part)
+            group.column.append(i)
 
     def end(self, label: int, guess: FloatArray, snap: float, hint: FloatArray | None = None
             ) -> tuple[FloatArray, FloatArray, bool]:
@@ -198,11 +198,14 @@ class StrideSamples:
         group = self._groups[label]
         j = self._nearest(group, guess, hint)
         start = list(group.start[j])
+        ends, slopes, crosses = self._parts[group.part[j]]
+        at = group.column[j]
         if _chebyshev(start, guess) <= snap:
-            return start, group.end[j], True
-        out = [e + d * (g - m) for e, d, g, m in zip(group.end[j], group.slope[j], guess, start, strict=True)]
+            return start, ends[at].tolist(), True
+        out = [e + d * (g - m) for e, d, g, m in zip(ends[at].tolist(), slopes[at].tolist(), guess, start,
+                                                      strict=True)]
         if self.rows > 4:
-            out[:4] = [o + x * (g - m) for o, x, g, m in zip(out[:4], group.cross[j], guess[4:], start[4:],
+            out[:4] = [o + x * (g - m) for o, x, g, m in zip(out[:4], crosses[at].tolist(), guess[4:], start[4:],
                                                              strict=True)]
         return guess, out, False
 
