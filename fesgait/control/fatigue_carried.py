@@ -282,19 +282,21 @@ def _guess(first: int, stop: int, used: FloatArray, produced: FloatArray, groups
     stride's end linear in its start from the nearest solve of the same inputs (:class:`StrideSamples`), or that
     solve's end itself where the start lies within ``snap`` of it (the start is then moved there)."""
     guess = used.copy()
-    # One stride at a time on lists of floats (the same arithmetic as on the columns, without small arrays).
-    hints = used[:, first:stop].T.tolist()
-    maps = zip(rest_a[:, first + 1:stop].T.tolist(), rest_b[:, first + 1:stop].T.tolist(), strict=True)
+    # One stride at a time on floats (the same arithmetic as on the columns, without the cost of small arrays).
+    hints = np.ascontiguousarray(used[:, first:stop].T)
+    rest = np.ascontiguousarray(np.vstack([rest_a[:, first + 1:stop], rest_b[:, first + 1:stop]]).T)
+    rows = used.shape[0]
     labels = groups[first:stop].tolist()
+    out = np.empty_like(hints)
     at: list[float] = produced[:, first].tolist()
-    out = []
     exact = True
-    for k, (a, b) in enumerate(maps):
-        at, end, exact = samples.end_of(labels[k], at, snap_exact if exact else snap, hints[k])
-        out.append(at)
-        at = [x * e + y for x, e, y in zip(a, end, b, strict=True)]
-    out.append(at)
-    guess[:, first:stop] = np.array(out).T
+    for k in range(stop - first - 1):
+        at, end, exact = samples.end_of(labels[k], at, snap_exact if exact else snap, hints[k].tolist())
+        out[k] = at
+        ab = rest[k].tolist()
+        at = [x * e + y for x, e, y in zip(ab[:rows], end, ab[rows:], strict=True)]
+    out[-1] = at
+    guess[:, first:stop] = out.T
     return guess
 
 

@@ -82,18 +82,18 @@ def stride_tangent(result: TrackingResult, n_steps: np.ndarray, step_s: float, p
 
 
 class _Group:
-    """The samples of one label, in the order they were added: start (a tuple of floats) and where its end, slope
-    and cross are kept (:class:`StrideSamples`), a sample whose start equals one before it left out (of samples
-    equally near a guess the first added is taken).  For a search over many, the starts as an array ``(s, rows)``
-    and, for a search in bands, per row the samples sorted by that row's start (its values, their positions and
-    their starts), both brought up to the samples added when searched."""
+    """The samples of one label, in the order they were added: the starts ``(s, rows)`` and where each sample's
+    end, slope and cross are kept (:class:`StrideSamples`), a sample whose start equals one before it left out (of
+    samples equally near a guess the first added is taken); for a search in bands, per row the samples sorted by
+    that row's start (its values, their positions and their starts), brought up to the samples added when
+    searched.  No Python object is kept per sample (a long session's samples would burden the garbage collector)."""
 
-    __slots__ = ("array", "column", "index", "indexed", "last", "part", "start", "values")
+    __slots__ = ("array", "column", "index", "indexed", "last", "part", "pending", "values")
 
     def __init__(self, rows: int):
-        self.start: list[tuple[float, ...]] = []
         self.part: list[int] = []  # the add that recorded each sample
         self.column: list[int] = []  # its column there
+        self.pending: list[FloatArray] = []  # the starts added since the last search
         self.array = np.empty((0, rows))
         self.index: list[tuple[FloatArray, np.ndarray, FloatArray]] = []
         self.values: list[list[float]] = []  # each row's sorted values (bisected)
@@ -102,8 +102,9 @@ class _Group:
 
     def arrayed(self) -> FloatArray:
         """The starts ``(s, rows)``."""
-        if self.array.shape[0] < len(self.start):
-            self.array = np.concatenate([self.array, np.array(self.start[self.array.shape[0]:])])
+        if self.pending:
+            self.array = np.concatenate([self.array, *self.pending])
+            self.pending = []
         return self.array
 
     def reindex(self) -> None:
@@ -129,17 +130,16 @@ class _Group:
         self.indexed = size
 
 
-def _chebyshev(a: list[float] | tuple[float, ...], b: list[float]) -> float:
+def _chebyshev(a: list[float], b: list[float]) -> float:
     """The largest difference of two starts over their rows."""
     return max([abs(x - y) for x, y in zip(a, b, strict=True)])
 
 
-def _first_nearest(rows: list[tuple[float, ...]], among: Iterable[int], guess: list[float]) -> int:
-    """Of the starts ``rows[i]``, ``i`` in ``among``, the position of the one nearest to ``guess``; of those equally
+def _first_nearest(rows: list[list[float]], among: Iterable[int], guess: list[float]) -> int:
+    """Of the starts ``rows`` at positions ``among``, the position of the one nearest to ``guess``; of those equally
     near, the one whose first row is lowest, then the lowest position."""
     best, best_at, best_first = math.inf, -1, math.inf
-    for i in among:
-        row = rows[i]
+    for i, row in zip(among, rows, strict=True):
         d = _chebyshev(row, guess)
         if d < best or (d == best and (row[0] < best_first or (row[0] == best_first and i < best_at))):
             best, best_at, best_first = d, i, row[0]
@@ -160,7 +160,7 @@ class StrideSamples:
     def __init__(self, rows: int):
         self.rows = rows
         self._groups: dict[int, _Group] = {}
-        self._seen: set[tuple[int, tuple[float, ...]]] = set()  # (label, start) of every sample kept
+        self._seen: set[bytes] = set()  # label and start of every sample kept
         self._parts: list[tuple[FloatArray, FloatArray, FloatArray]] = []  # end, slope, cross (m, rows) per add
 
     def add(self, labels: np.ndarray, start: FloatArray, end: FloatArray, slope: FloatArray,
@@ -170,17 +170,22 @@ class StrideSamples:
         c = np.zeros((4, labels.size)) if cross is None else cross
         part = len(self._parts)
         self._parts.append(tuple(np.ascontiguousarray(a.T) for a in (end, slope, c)))  # type: ignore[arg-type]
+        starts = np.ascontiguousarray(start.T)
+        keys = np.hstack([labels.astype(np.int64)[:, None].view(np.float64), starts])  # label and start, bit by bit
         seen = self._seen
-        for i, (label, row) in enumerate(zip(labels.tolist(), map(tuple, start.T.tolist()), strict=True)):
-            if (label, row) in seen:
-                continue
-            seen.add((label, row))
+        kept: dict[int, list[int]] = {}
+        for i, (label, key) in enumerate(zip(labels.tolist(), keys, strict=True)):
+            b = key.tobytes()
+            if b not in seen:
+                seen.add(b)
+                kept.setdefault(label, []).append(i)
+        for label, cols in kept.items():
             group = self._groups.get(label)
             if group is None:
                 group = self._groups[label] = _Group(self.rows)
-            group.start.append(row)
-            group.part.append(part)
-            group.column.append(i)
+            group.pending.append(starts[cols])
+            group.part.extend([part] * len(cols))
+            group.column.extend(cols)
 
     def end(self, label: int, guess: FloatArray, snap: float, hint: FloatArray | None = None
             ) -> tuple[FloatArray, FloatArray, bool]:
@@ -197,7 +202,7 @@ class StrideSamples:
         element by element, without the cost of small arrays."""
         group = self._groups[label]
         j = self._nearest(group, guess, hint)
-        start = list(group.start[j])
+        start = group.array[j].tolist()
         ends, slopes, crosses = self._parts[group.part[j]]
         at = group.column[j]
         if _chebyshev(start, guess) <= snap:
@@ -212,9 +217,9 @@ class StrideSamples:
     @staticmethod
     def _nearest(group: _Group, guess: list[float], hint: list[float] | None) -> int:
         """The position in ``group`` of the sample nearest to ``guess``."""
-        size = len(group.start)
+        size = len(group.part)
         if size <= SMALL_SEARCH:
-            return _first_nearest(group.start, range(size), guess)
+            return _first_nearest(group.arrayed().tolist(), range(size), guess)
         if size <= FULL_SEARCH:
             starts, pos = group.arrayed(), None
         else:
@@ -222,7 +227,7 @@ class StrideSamples:
             # the hint or to the sample nearest to the group's last guess (the stride before, on a walk's chain of
             # guesses) bounds the search to a band of the row where that band holds the fewest samples.
             group.reindex()
-            reach = _chebyshev(group.start[group.last], guess)
+            reach = _chebyshev(group.array[group.last].tolist(), guess)
             if hint is not None:
                 reach = min(reach, _chebyshev(hint, guess))
             reach = reach * (1.0 + 1e-12) + 1e-15  # a sample at that distance stays within the band
@@ -234,7 +239,7 @@ class StrideSamples:
                     r, lo, hi = row, a, b
             _, pos, by_row = group.index[r]
             if hi - lo <= SMALL_SEARCH:
-                group.last = _first_nearest(group.start, pos[lo:hi].tolist(), guess)
+                group.last = _first_nearest(by_row[lo:hi].tolist(), pos[lo:hi].tolist(), guess)
                 return group.last
             starts, pos = by_row[lo:hi], pos[lo:hi]
         dist = np.abs(starts - np.array(guess)).max(axis=1)
