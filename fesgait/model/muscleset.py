@@ -275,17 +275,8 @@ class MuscleSet:
         return self._pairs
 
     def _find_pairs(self) -> tuple[tuple[int, int], ...] | None:
-        if any(len(m.arm) != 1 for m in self.muscles):
-            return None
-        out = []
-        for joint in JOINTS:
-            span = self.spans(joint)
-            flex = [i for i, a in span if a > 0]
-            ext = [i for i, a in span if a < 0]
-            if len(flex) != 1 or len(ext) != 1:
-                return None
-            out.append((flex[0], ext[0]))
-        return tuple(out)
+        # With every muscle on one joint, the muscles on a joint are those that span it alone.
+        return None if any(len(m.arm) != 1 for m in self.muscles) else self._find_single_joint_pairs()
 
     def single_joint_pairs(self) -> tuple[tuple[int, int], ...] | None:
         """Per joint, the ``(flexor, extensor)`` data indices of the muscles that span that joint alone, when there is
