@@ -17,7 +17,15 @@ import numpy as np
 from fesgait.config.mapping import C3dLeg, C3dMapping, Side
 from fesgait.errors import InputError
 from fesgait.importing import axes as lab_axes
-from fesgait.importing.foot_force import Foot, StanceVerdict, assemble, judge_stance, on_plate_time_line, stride_counts
+from fesgait.importing.foot_force import (
+    Foot,
+    StanceVerdict,
+    assemble,
+    judge_stance,
+    on_plate_time_line,
+    row_on_grid,
+    stride_counts,
+)
 from fesgait.importing.force_plates import ForcePlate, centre_of_pressure, contacts, remove_zero_offset
 from fesgait.importing.gait_events import Phase, calibrate, count_sources, foot_events, phases
 from fesgait.importing.resampling import average_onto, even_grid
@@ -89,14 +97,6 @@ def _plates_on_grid(plates: list[ForcePlate], grid: FloatArray, step_s: float, f
         fx, fy = frame.project_vector(f)
         out[p.number] = (fx, fy, centre_of_pressure(f, m, p.centre_m, frame.up, threshold_n) @ frame.forward)
     return out
-
-
-def _row(grid: FloatArray, t: float) -> int | None:
-    """The grid row of time ``t`` [s] (as :func:`fesgait.importing.foot_force.assemble` places it), None outside."""
-    step = float(grid[1] - grid[0])
-    if not grid[0] - step / 2 <= t <= grid[-1] + step / 2:
-        return None
-    return int(np.clip(np.rint((t - grid[0]) / step), 0, grid.size - 1))
 
 
 def import_c3d(path: str, side: Side, mapping: C3dMapping, step_s: float = 0.01) -> ImportResult:
@@ -177,7 +177,7 @@ def import_c3d(path: str, side: Side, mapping: C3dMapping, step_s: float = 0.01)
                  f"{step_s * 1000:g} ms (mean over each output interval)")
     plate_signals = _plates_on_grid(plates, grid, step_s, frame, threshold)
     force = assemble(grid, [t for t, _ in strikes], foot_phases, verdicts, plate_signals)
-    rows = [(float(grid[k]), src) for t, src in strikes if (k := _row(grid, t)) is not None]
+    rows = [(float(grid[k]), src) for t, src in strikes if (k := row_on_grid(grid, t)) is not None]
     if rows:
         notes.append(f"{side} heel strikes (row, source): " + "; ".join(f"{t:.3f} s {src}" for t, src in rows))
 

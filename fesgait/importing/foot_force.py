@@ -188,6 +188,15 @@ class FootForce:
     heel_strike: np.ndarray
 
 
+def row_on_grid(grid_s: FloatArray, t: float) -> int | None:
+    """The row of an even grid ``grid_s`` [s] nearest to time ``t`` [s]; None where ``t`` lies more than half a step
+    outside the grid (an event there is not the grid's first or last row)."""
+    step = float(grid_s[1] - grid_s[0])
+    if not grid_s[0] - step / 2 <= t <= grid_s[-1] + step / 2:
+        return None
+    return int(np.clip(np.rint((t - grid_s[0]) / step), 0, grid_s.size - 1))
+
+
 def assemble(grid_s: FloatArray, heel_strikes_s: list[float], phases: list[Phase], verdicts: list[StanceVerdict],
              plate_signals: dict[int, tuple[FloatArray, FloatArray, FloatArray]]) -> FootForce:
     """Write the foot's force on the grid (module docstring).
@@ -218,9 +227,9 @@ def assemble(grid_s: FloatArray, heel_strikes_s: list[float], phases: list[Phase
     starts = {v.stance.start_s: v for v in verdicts}
     for t in heel_strikes_s:
         v = starts.get(t)
-        at = v.contact[0] if v is not None and v.contact is not None else t
-        if grid_s[0] - step / 2 <= at <= grid_s[-1] + step / 2:  # one outside the grid is not on its first row
-            heel.add(row(at))
+        k = row_on_grid(grid_s, v.contact[0] if v is not None and v.contact is not None else t)
+        if k is not None:
+            heel.add(k)
     for v in verdicts:
         a, b = row(v.stance.start_s), row(v.stance.stop_s)
         if v.plate is None or v.contact is None:
