@@ -17,6 +17,7 @@ phase is unknown, and so is its force.
 from __future__ import annotations
 
 import itertools
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -138,7 +139,4 @@ def calibrate(measured: list[tuple[str, Phase, tuple[float, float], int]]) -> Ma
 def count_sources(sources: list[str]) -> str:
     """``2 force plate 2, 1 markers +22 ms (calibrated)``: how many heel strikes came from each source, in the
     order first seen."""
-    counts: dict[str, int] = {}
-    for src in sources:
-        counts[src] = counts.get(src, 0) + 1
-    return ", ".join(f"{n} {src}" for src, n in counts.items())
+    return ", ".join(f"{n} {src}" for src, n in Counter(sources).items())
